@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from helix_cosim.study import runner as study_runner
 from helix_cosim.study.cases import StudySettings, study_runs
 from helix_cosim.study.report import analyze_study
 from helix_cosim.study.runner import CASE_FILE, is_complete, run_study
@@ -25,9 +26,21 @@ def _runs() -> list:
 def study(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
     root = tmp_path_factory.mktemp("study")
     messages: list[str] = []
-    outcomes = run_study(_runs(), root, fmu_dir, workers=2, freeze_code=False, log=messages.append)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(study_runner, "PROGRESS_SECONDS", 0.0)  # a progress line every poll
+        outcomes = run_study(
+            _runs(), root, fmu_dir, workers=2, freeze_code=False, log=messages.append
+        )
     assert sorted(o.status for o in outcomes) == ["completed", "completed"], messages
     return root, messages
+
+
+def test_the_study_logs_progress_with_an_eta(study: tuple[Path, list]) -> None:
+    _, messages = study
+    lines = [m for m in messages if m.lstrip().startswith("progress:")]
+    assert lines, messages
+    assert all("runs done" in m and "simulated s per wall s" in m for m in lines)
+    assert any("ETA" in m for m in lines)
 
 
 def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:

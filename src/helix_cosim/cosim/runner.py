@@ -5,7 +5,9 @@ to ``<output_dir>/<scenario name>/``:
 
 * ``timeseries.nc`` - every connected signal and every requested output, with units;
 * ``run.json`` - status ("running", "completed", "failed"), error message, package version,
-  FMU paths and GUIDs, wall time per unit, the resolved scenario;
+  FMU paths and GUIDs, wall time per unit, the resolved scenario; while running it is
+  rewritten every ``RUN_JSON_REFRESH_S`` with the simulated and wall time so far (the
+  study scheduler reads it for its ETA);
 * ``summary.json`` - per turbine mean power, thrust and their variance, pitch activity;
 * ``SystemStructure.ssd`` - the wired system as SSP;
 * ``scenario.toml`` - a copy of the input file.
@@ -32,6 +34,9 @@ from helix_cosim.cosim.scenario import Scenario, load_scenario
 from helix_cosim.cosim.ssp import write_ssd
 from helix_cosim.cosim.wiring import System, build_system
 from helix_cosim.fmi.flow_base import FLOW_OUTPUT_ENV
+
+#: how often a running simulation rewrites run.json with its progress [s of wall time]
+RUN_JSON_REFRESH_S = 20.0
 
 
 @dataclass
@@ -136,8 +141,10 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
                                                     for w in system.units}),
                            "status": "running"})
 
-    def write_run_json() -> None:
-        (folder / "run.json").write_text(json.dumps(_jsonable(run_info), indent=2))
+    def write_run_json() -> None:  # atomic: other processes read it while the run goes on
+        tmp = folder / "run.json.tmp"
+        tmp.write_text(json.dumps(_jsonable(run_info), indent=2))
+        os.replace(tmp, folder / "run.json")
 
     write_run_json()
     wall0 = _time.perf_counter()
@@ -151,10 +158,16 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
             recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
 
         sample()
+        next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
         for n in range(n_steps):
             master.step()
             if (n + 1) % rec_every == 0:
                 sample()
+                if _time.perf_counter() > next_refresh:
+                    run_info["simulated_time_s"] = master.time
+                    run_info["wall_time_s"] = _time.perf_counter() - wall0
+                    write_run_json()
+                    next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
             if bar is not None and (n % 20 == 19 or n == n_steps - 1):
                 bar.update(n + 1 - bar.n)
                 bar.set_postfix_str(f"t={master.time:.0f}s", refresh=False)

@@ -38,11 +38,14 @@ from pathlib import Path
 from typing import Any
 
 from helix_cosim.study.cases import RunSpec, StudySettings
+from helix_cosim.study.progress import RunProgress, StudyProgress
 
 CASE_FILE = "case.json"
 STUDY_FILE = "study.json"
 #: how often the scheduler looks for finished run processes [s]
 POLL_SECONDS = 0.5
+#: how often the scheduler logs a progress line (runs done, rate, ETA) [s]
+PROGRESS_SECONDS = 60.0
 
 
 def available_cores() -> int:
@@ -192,6 +195,16 @@ def _start(run: RunSpec, root: Path, frozen: Path, digest: str, code_dir: Path) 
     return _Active(run, proc, log, time.perf_counter(), run_identity(run, digest))
 
 
+def _run_progress(active: _Active, root: Path) -> RunProgress:
+    """How far a running run is, from the run.json its process refreshes."""
+    try:
+        info = json.loads((root / "runs" / ".partial" / active.run.run_id / "run.json").read_text())
+        simulated = float(info.get("simulated_time_s", 0.0))
+    except (OSError, ValueError, TypeError):  # not written yet
+        simulated = 0.0
+    return RunProgress(time.perf_counter() - active.started, simulated)
+
+
 def _finish(active: _Active, root: Path) -> RunOutcome:
     """Judge a finished process by its run.json; move the folder to runs/ or runs/.failed."""
     active.log.close()
@@ -319,6 +332,12 @@ def run_study(
     started = time.time()
     outcomes = [RunOutcome(r.run_id, "skipped", 0.0) for r in runs if r not in todo]
     queue, active = list(todo), []
+    progress = StudyProgress(
+        {r.run_id: r.stop_time for r in todo},
+        {r.run_id: f"{r.flow_set}_{r.layout}" for r in todo},
+        n_workers,
+    )
+    next_progress = time.perf_counter() + PROGRESS_SECONDS
 
     def _terminate(signum: int, frame: Any) -> None:  # SIGTERM: stop like Ctrl-C
         raise KeyboardInterrupt(f"signal {signum}")
@@ -333,9 +352,13 @@ def run_study(
                 active.remove(a)
                 out = _finish(a, root)
                 outcomes.append(out)
+                progress.finish(out.run_id, out.wall_time, out.status == "completed")
                 done = sum(o.status != "skipped" for o in outcomes)
                 msg = f"  [{done}/{len(todo)}] {out.run_id}: {out.status} ({out.wall_time:.0f} s)"
                 log(msg + (f": {out.error}" if out.error else ""))
+            if time.perf_counter() > next_progress and active:
+                log(progress.line({a.run.run_id: _run_progress(a, root) for a in active}))
+                next_progress = time.perf_counter() + PROGRESS_SECONDS
     finally:  # interrupted: stop the runs still going; their partial folders are redone
         signal.signal(signal.SIGTERM, previous)
         for a in active:
