@@ -12,6 +12,7 @@ import xarray as xr
 
 from helix_cosim.study.cases import CASE_NAMES, RESOLUTIONS
 from helix_cosim.study.data import StudyRun
+from helix_cosim.study.report import seed_agreement, seed_consistency
 from helix_cosim.study.tables import build_tables, write_tables
 
 SPIN_UP, DT, N = 100.0, 0.4, 3000
@@ -25,9 +26,10 @@ def _run(
     t2_scale: float = 1.0,
     pitch_amp_deg: float = 0.0,
     strouhal: float = 0.25,
+    seed: int = 1,
 ) -> StudyRun:
     t = np.arange(N) * DT
-    rng = np.random.default_rng(7)  # the same "inflow" for every case
+    rng = np.random.default_rng(7 + seed)  # the same "inflow" for every case of a seed
     p = 5e6 * (1 + 0.05 * rng.standard_normal(N))
     thrust = 1e6 * (1 + 0.03 * rng.standard_normal(N))
     # spin-up samples carry junk, which must not enter the statistics
@@ -53,14 +55,14 @@ def _run(
         "flow_set": "caseII",
         "layout": layout,
         "case": case,
-        "seed": 1,
+        "seed": seed,
         "strouhal": strouhal,
         "spin_up": SPIN_UP,
         "record_interval": DT,
         "grid": RESOLUTIONS["tiny"],
     }
     info = {"units": {"T1_turbine": {"parameters": {"actuator_max_rate": MAX_RATE}}}}
-    return StudyRun(Path(f"/nonexistent/{case}"), identity, ds, info)
+    return StudyRun(Path(f"/nonexistent/{case}_s{seed}"), identity, ds, info)
 
 
 @pytest.fixture(scope="module")
@@ -159,3 +161,38 @@ def test_missing_baseline_is_reported_not_raised() -> None:
     out = build_tables([_run("1T", "ccw4", 1.0)], "dic4")
     assert "greedy baseline run is missing" in out["single_turbine"]
     assert isinstance(out["two_turbine"], str)
+
+
+def test_one_seed_has_no_seed_table(tables: dict) -> None:
+    assert tables["seeds"] == "one inflow seed only"
+
+
+def test_seed_table_keeps_each_seed_apart(tmp_path: Path) -> None:
+    """Seed 1: T2 gains 2 i %, seed 2: 4 i % (i = case index); the pooled table averages,
+    the seed table shows each, and the check counts the disagreement."""
+    runs = []
+    for seed, gain in ((1, 0.02), (2, 0.04)):
+        for i, case in enumerate(CASE_NAMES):
+            runs.append(_run("1T", case, 1.0, seed=seed))
+            runs.append(_run("2T", case, 1.0, t2_scale=1.0 + gain * i, seed=seed))
+    tables = build_tables(runs, "dic4")
+    rows = {r["case"]: r for r in tables["seeds"]}
+    assert "greedy" not in rows and len(rows) == len(CASE_NAMES) - 1
+    i = CASE_NAMES.index("ccw4")
+    assert rows["ccw4"]["s1_power_T2_pct"] == pytest.approx(2.0 * i, abs=1e-9)
+    assert rows["ccw4"]["s2_power_T2_pct"] == pytest.approx(4.0 * i, abs=1e-9)
+    assert rows["ccw4"]["s1_energy_5D_pct"] == pytest.approx(100 * (1.04**3 - 1))
+    pooled = {r["case"]: r for r in tables["two_turbine"]}["ccw4"]
+    assert 2.0 * i < pooled["power_T2_pct"] < 4.0 * i
+    assert pooled["n_seeds"] == 2.0
+    md = write_tables(tables, tmp_path)["seeds"]
+    assert "T2 power s1 [%]" in md and "T2 power s2 [%]" in md
+    assert (tmp_path / "seeds.csv").is_file()
+    # T2 power differs by 2 i % between seeds: far outside the small paired errors
+    n_agree, n_pairs, worst, where = seed_agreement(tables["seeds"])
+    assert n_pairs == 4 * (len(CASE_NAMES) - 1)
+    # the cases with i >= 1 disagree on T2 and farm power; energy and thrust agree exactly
+    assert n_agree == 2 * (len(CASE_NAMES) - 1) and worst > 2.0
+    assert where.endswith("power")
+    (line,) = seed_consistency(tables)
+    assert f"{n_agree} of {n_pairs} comparisons" in line

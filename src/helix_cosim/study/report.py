@@ -22,7 +22,7 @@ from helix_cosim.study.data import StudyRun, load_runs, select
 from helix_cosim.study.figures import all_figures
 from helix_cosim.study.metrics import wake_rotation_rate
 from helix_cosim.study.runner import STUDY_FILE
-from helix_cosim.study.tables import build_tables, write_tables
+from helix_cosim.study.tables import SEED_QUANTITIES, build_tables, write_tables
 
 #: a change counts as resolved when it is further than this many standard errors from zero
 #: (about a 95 % two-sided interval for a normal sampling distribution)
@@ -171,6 +171,41 @@ def farm_summary(tables: dict[str, Any]) -> list[str]:
     return out
 
 
+def seed_agreement(rows: list[dict]) -> tuple[int, int, float, str]:
+    """(agreeing pairs, pairs, largest difference in combined standard errors, where) over
+    the seed table's quantities, comparing consecutive seeds."""
+    n_pairs = n_agree = 0
+    worst, where = 0.0, ""
+    for row in rows:
+        for _, column, label in SEED_QUANTITIES:
+            keys = sorted(k for k in row if k.endswith("_" + column))
+            for a, b in zip(keys, keys[1:], strict=False):
+                diff = abs(float(row[a]) - float(row[b]))
+                se = math.hypot(float(row[a + "_se"]), float(row[b + "_se"]))
+                n_pairs += 1
+                n_agree += diff <= SIGNIFICANCE_SE * se
+                if se > 0 and diff / se > worst:
+                    worst, where = diff / se, f"{row['case']} {label}"
+    return n_agree, n_pairs, worst, where
+
+
+def seed_consistency(tables: dict[str, Any]) -> list[str]:
+    """Do the seeds agree within their bootstrap errors? (A check on the error bars: the
+    bootstrap covers the sampling error of one inflow, the seeds sample other inflows.)"""
+    rows = tables.get("seeds")
+    if isinstance(rows, str) or not rows:
+        return []
+    n_agree, n_pairs, worst, where = seed_agreement(rows)
+    if not n_pairs:
+        return []
+    return [
+        f"Seeds agree within {SIGNIFICANCE_SE:g} combined standard errors in {n_agree} of "
+        f"{n_pairs} comparisons (largest difference: {where}, {worst:.1f} standard "
+        "errors). Where they do not, the spread between inflows is larger than one record's "
+        "bootstrap error, and the pooled ± values understate the uncertainty."
+    ]
+
+
 def wake_rotation(runs: list[StudyRun]) -> list[str]:
     """Direction in which the wake centre at 3 D turns in Case I, seen from upstream."""
     out = []
@@ -287,7 +322,10 @@ Definitions:
   (1000 replicates, block = one excitation period at St 0.25 = 79 s, the same blocks for the
   case and the baseline because both saw the same inflow). With ~10 blocks per run it is a
   rough figure; it covers the sampling error of a finite record of one inflow realisation, not
-  the model error. A change is called resolved when it exceeds 2 standard errors.
+  the model error. With several inflow seeds the blocks are drawn within each seed and the
+  seeds' resampled series pooled; the seed-to-seed table then shows whether one record's error
+  covers the difference between inflows. A change is called resolved when it exceeds 2
+  standard errors.
 """
 
 
@@ -351,6 +389,11 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         "## DIC Strouhal sweep (Case II, one turbine), relative to greedy",
         "",
         md.get("strouhal_sweep", ""),
+        "## Seed to seed (Case II), each inflow seed on its own, relative to greedy",
+        "",
+        md.get("seeds", ""),
+        *seed_consistency(tables),
+        "",
         "## What the numbers say",
         "",
         *hypothesis_wake_recovery(tables),

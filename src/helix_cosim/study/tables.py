@@ -9,6 +9,8 @@
   power and thrust of both turbines, in percent versus greedy.
 * Strouhal sweep (``strouhal_sweep.csv/.md``): the DIC sweep's wake energy and mean disk
   velocity at 3, 5, 7 D versus greedy.
+* Seed to seed (``seeds.csv/.md``, with two or more inflow seeds): the main quantities of
+  each seed on its own, to check the bootstrap error against the spread between inflows.
 
 Every ``<q>_pct`` column has a ``<q>_pct_se`` column: the standard error from the paired
 moving-block bootstrap of :mod:`helix_cosim.study.metrics`, block = one excitation period at
@@ -204,6 +206,61 @@ def strouhal_sweep_table(runs: list[StudyRun], sweep_case: str) -> list[dict[str
     return rows
 
 
+#: the quantities compared seed by seed: (table, column, header label)
+SEED_QUANTITIES = (
+    ("two_turbine", "power_total_pct", "farm power"),
+    ("two_turbine", "power_T2_pct", "T2 power"),
+    ("single_turbine", "energy_5D_pct", "energy 5D"),
+    ("single_turbine", "var_thrust_T1_pct", "var thrust T1"),
+)
+
+
+def case_seeds(runs: list[StudyRun]) -> list[int]:
+    """The Case II inflow seeds present in ``runs``."""
+    return sorted({int(r.identity["seed"]) for r in select(runs, flow_set="caseII")})
+
+
+def seed_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
+    """Rows (one per case) with the SEED_QUANTITIES of each seed on its own (columns
+    ``s<seed>_<q>`` and their bootstrap errors), empty with fewer than two seeds: shows
+    whether one seed's block-bootstrap error covers the difference between inflows."""
+    seeds = case_seeds(runs)
+    if len(seeds) < 2:
+        return []
+    per_seed = {}
+    for seed in seeds:
+        own = [r for r in runs if r.identity["seed"] == seed]
+        per_seed[seed] = {"single_turbine": single_turbine_table(own),
+                          "two_turbine": two_turbine_table(own)}
+    rows: list[dict[str, float | str]] = []
+    for case in CASE_NAMES:
+        if case == BASELINE_CASE:
+            continue
+        row: dict[str, float | str] = {"case": case}
+        for table, column, _ in SEED_QUANTITIES:
+            for seed in seeds:
+                match = [r for r in per_seed[seed][table] if r["case"] == case]
+                if not match:
+                    break
+                row[f"s{seed}_{column}"] = match[0][column]
+                row[f"s{seed}_{column}_se"] = match[0][column + "_se"]
+        if len(row) > 1:
+            rows.append(row)
+    return rows
+
+
+def seed_headers(rows: list[dict[str, float | str]]) -> dict[str, str]:
+    """Markdown headers of :func:`seed_table`'s rows."""
+    headers = {"case": "case"}
+    for key in rows[0] if rows else ():
+        if key == "case" or key.endswith("_se"):
+            continue
+        seed, column = key.split("_", 1)
+        label = next(lab for _, c, lab in SEED_QUANTITIES if c == column)
+        headers[key] = f"{label} {seed} [%]"
+    return headers
+
+
 def write_csv(rows: list[dict[str, float | str]], path: Path) -> Path:
     """Rows as CSV (columns in the order of the first row; floats with 6 significant
     digits)."""
@@ -282,13 +339,14 @@ def build_tables(runs: list[StudyRun], sweep_case: str) -> dict[str, list | str]
         ("single_turbine", single_turbine_table),
         ("two_turbine", two_turbine_table),
         ("strouhal_sweep", lambda rs: strouhal_sweep_table(rs, sweep_case)),
+        ("seeds", seed_table),
     ):
         try:
             rows = make(runs)
         except ValueError as exc:
             out[name] = str(exc)
             continue
-        out[name] = rows if rows else "no runs"
+        out[name] = rows if rows else ("one inflow seed only" if name == "seeds" else "no runs")
     return out
 
 
@@ -308,6 +366,7 @@ def write_tables(tables: dict[str, list | str], out_dir: Path) -> dict[str, str]
             md[name] = f"*Not available: {rows}.*\n"
             continue
         write_csv(rows, out_dir / f"{name}.csv")
-        md[name] = markdown_table(rows, TABLE_HEADERS[name])
+        headers = TABLE_HEADERS[name] if name in TABLE_HEADERS else seed_headers(rows)
+        md[name] = markdown_table(rows, headers)
         (out_dir / f"{name}.md").write_text(md[name])
     return md
