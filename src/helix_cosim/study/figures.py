@@ -184,33 +184,55 @@ def _mean_u(run: StudyRun) -> xr.DataArray:
         return ds["u"].load()
 
 
+def _paired_mean_change(cases: list[StudyRun], bases: list[StudyRun]) -> xr.DataArray | None:
+    """Time-mean u of a case minus that of the baseline on the same inflow seed, averaged
+    over the seeds that have both [m/s]."""
+    base_by_seed = {r.identity["seed"]: r for r in bases}
+    diffs = [
+        _mean_u(r) - _mean_u(base_by_seed[r.identity["seed"]])
+        for r in cases
+        if r.identity["seed"] in base_by_seed
+    ]
+    return sum(diffs[1:], diffs[0]) / len(diffs) if diffs else None
+
+
 def mean_velocity_change(runs: list[StudyRun], cases: tuple[str, ...], out: Path) -> Path | None:
-    """Case II, single turbine: time-mean u of each case minus greedy: top view at hub height,
-    side view through the axis, cross-sections at 3, 5, 7 D (seen from upstream)."""
-    base = _one(
+    """Case II, single turbine: time-mean u of each case minus greedy (paired by inflow seed,
+    averaged over the seeds): top view at hub height, side view through the axis,
+    cross-sections at 3, 5, 7 D (seen from upstream)."""
+    bases = select(
         runs, flow_set="caseII", layout="1T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
     )
-    rows = [
-        r
-        for c in cases
-        if (r := _one(runs, flow_set="caseII", layout="1T", case=c, strouhal=BASELINE_STROUHAL))
-        is not None
-    ]
-    if base is None or not rows:
+    if not bases:
         return None
-    ub = _mean_u(base)
-    y0, x0 = _hub_y(base), FIRST_ROTOR_X_D * ROTOR_DIAMETER
-    changes = [_mean_u(r) - ub for r in rows]
-    # colour range: the 99th percentile of |change| near the wake, at least 0.1 m/s
+    rows, changes = [], []
+    for c in cases:
+        sel = select(runs, flow_set="caseII", layout="1T", case=c, strouhal=BASELINE_STROUHAL)
+        du = _paired_mean_change(sel, bases) if sel else None
+        if du is not None:
+            rows.append(sel[0])
+            changes.append(du)
+    if not rows:
+        return None
+    seeds = sorted({r.identity["seed"] for r in bases})
+    y0, x0 = _hub_y(bases[0]), FIRST_ROTOR_X_D * ROTOR_DIAMETER
+    # one colour range for all rows, so the cases compare: the largest |change| in the wake
+    # region (1.5 D either side of the axis, 1 D ahead of T1 to 11 D behind; time means are
+    # smooth, so the maximum is not a noise spike), at least 0.1 m/s
     lim = max(
         0.1,
-        float(
-            max(
-                np.nanpercentile(
-                    np.abs(d.sel(y=slice(y0 - ROTOR_DIAMETER, y0 + ROTOR_DIAMETER)).values), 99
+        max(
+            float(
+                np.nanmax(
+                    np.abs(
+                        d.sel(
+                            x=slice(x0 - ROTOR_DIAMETER, x0 + 11 * ROTOR_DIAMETER),
+                            y=slice(y0 - 1.5 * ROTOR_DIAMETER, y0 + 1.5 * ROTOR_DIAMETER),
+                        ).values
+                    )
                 )
-                for d in changes
             )
+            for d in changes
         ),
     )
     ncol = 2 + len(DISTANCES_D)
@@ -219,7 +241,7 @@ def mean_velocity_change(runs: list[StudyRun], cases: tuple[str, ...], out: Path
         ncol,
         figsize=(3.2 * ncol, 2.4 * len(rows)),
         squeeze=False,
-        gridspec_kw={"width_ratios": [2.2, 2.2, 1, 1, 1], "hspace": 0.45},
+        gridspec_kw={"width_ratios": [2.2, 2.2, 1, 1, 1], "hspace": 0.45, "wspace": 0.35},
     )
     im = None
     for i, (run, du) in enumerate(zip(rows, changes, strict=True)):
@@ -258,7 +280,11 @@ def mean_velocity_change(runs: list[StudyRun], cases: tuple[str, ...], out: Path
     for ax in axes[-1, 2:]:
         ax.set_xlabel("y/D (+y left)")
     fig.colorbar(im, ax=axes, label="u - u_greedy [m/s] (time mean)", shrink=0.8)
-    fig.suptitle("Case II, one turbine: change of the time-mean streamwise velocity versus greedy")
+    fig.suptitle(
+        "Case II, one turbine: change of the time-mean streamwise velocity versus greedy "
+        f"(paired by inflow, mean over seed{'s' if len(seeds) > 1 else ''} "
+        f"{', '.join(map(str, seeds))})"
+    )
     return _save(fig, out)
 
 
@@ -299,15 +325,18 @@ def power_thrust_series(runs: list[StudyRun], cases: tuple[str, ...], out: Path)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(
         "Case II, two turbines 5 D apart: generator power and thrust (only T1 excited; "
-        f"the first {n_show} excitation periods after the spin-up)"
+        f"the first {n_show} excitation periods after the spin-up; inflow seed "
+        f"{sel[0].identity['seed']})"
     )
     fig.tight_layout()
     return _save(fig, out)
 
 
 def farm_energy(two_rows: list[dict], averaging: float, out: Path) -> Path | None:
-    """Farm energy over the averaging window per case, T1 and T2 stacked [MWh], with the
-    bootstrap standard error of the farm total."""
+    """Left: farm energy over the averaging window per case, T1 and T2 stacked [MWh], with
+    the bootstrap standard error of the farm total. Right: the change of T1, T2 and farm
+    power versus greedy [%] with their standard errors (the left panel's bars hide changes
+    of a few percent)."""
     if not two_rows:
         return None
     cases = [r["case"] for r in two_rows]
@@ -316,7 +345,7 @@ def farm_energy(two_rows: list[dict], averaging: float, out: Path) -> Path | Non
     e2 = np.array([r["power_T2_MW"] for r in two_rows]) * h
     tot = e1 + e2
     err = tot * np.array([r["power_total_pct_se"] for r in two_rows]) / 100.0
-    fig, ax = plt.subplots(figsize=(8, 3.8))
+    fig, (ax, ax_pct) = plt.subplots(1, 2, figsize=(14, 4.2), width_ratios=(1, 1.3))
     x = np.arange(len(cases))
     ax.bar(x, e1, color="tab:blue", label="T1")
     ax.bar(x, e2, bottom=e1, color="tab:cyan", label="T2")
@@ -327,7 +356,31 @@ def farm_energy(two_rows: list[dict], averaging: float, out: Path) -> Path | Non
     ax.set_ylabel(f"energy in {averaging:.0f} s [MWh]")
     ax.set_ylim(0, tot.max() * 1.12)
     ax.legend(loc="lower right")
-    ax.set_title("Case II: farm energy per strategy (labels: farm change vs greedy)")
+    ax.set_title("farm energy (labels: farm change vs greedy)", fontsize=10)
+    width = 0.27
+    for k, (col, label, colour) in enumerate(
+        (
+            ("power_T1_pct", "T1", "tab:blue"),
+            ("power_T2_pct", "T2", "tab:cyan"),
+            ("power_total_pct", "farm", "k"),
+        )
+    ):
+        ax_pct.bar(
+            x + (k - 1) * width,
+            [r[col] for r in two_rows],
+            width,
+            yerr=[r[col + "_se"] for r in two_rows],
+            capsize=2,
+            color=colour,
+            label=label,
+        )
+    ax_pct.axhline(0.0, color="0.4", lw=0.8)
+    ax_pct.set_xticks(x, cases)
+    ax_pct.set_ylabel("power vs greedy [%]")
+    ax_pct.grid(axis="y", alpha=0.3)
+    ax_pct.legend(fontsize=8)
+    ax_pct.set_title("change of mean power vs greedy (± 1 standard error)", fontsize=10)
+    fig.suptitle("Case II, two turbines 5 D apart: energy per strategy")
     fig.tight_layout()
     return _save(fig, out)
 
