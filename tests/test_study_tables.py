@@ -12,7 +12,7 @@ import xarray as xr
 
 from helix_cosim.study.cases import CASE_NAMES, RESOLUTIONS
 from helix_cosim.study.data import StudyRun
-from helix_cosim.study.report import seed_agreement, seed_consistency
+from helix_cosim.study.report import helix_direction, seed_agreement, seed_consistency
 from helix_cosim.study.tables import build_tables, write_tables
 
 SPIN_UP, DT, N = 100.0, 0.4, 3000
@@ -196,3 +196,12 @@ def test_seed_table_keeps_each_seed_apart(tmp_path: Path) -> None:
     assert where.endswith("power")
     (line,) = seed_consistency(tables)
     assert f"{n_agree} of {n_pairs} comparisons" in line
+
+
+def test_ccw_and_cw_compared_at_each_amplitude(tables: dict) -> None:
+    # synthetic: the same wake energy for every dynamic case; T2 gains 2 % per case index
+    lines = helix_direction(tables)
+    assert lines[0].startswith("**CCW versus CW**") and len(lines) == 3
+    step = 2.0 * (CASE_NAMES.index("ccw4") - CASE_NAMES.index("cw4"))
+    assert "energy 5D +0.0 ± 0.0 points (no resolved difference)" in lines[2]
+    assert f"T2 power {step:+.1f}" in lines[2] and "CW higher" in lines[2]

@@ -153,6 +153,36 @@ def hypothesis_pitch_activity(tables: dict[str, Any]) -> list[str]:
     return out
 
 
+def helix_direction(tables: dict[str, Any]) -> list[str]:
+    """CCW versus CW at the same amplitude: the difference in wake energy at 5 D and T2
+    power, in percentage points with a combined standard error (the errors of two runs on
+    the same inflow are treated as independent, which overstates the error a little)."""
+    single, two = tables.get("single_turbine"), tables.get("two_turbine")
+    out = []
+    for amp in ("2.5", "4"):
+        parts = []
+        for rows, col, label in (
+            (single, "energy_5D_pct", "energy 5D"),
+            (two, "power_T2_pct", "T2 power"),
+        ):
+            ccw, cw = _row(rows, f"ccw{amp}"), _row(rows, f"cw{amp}")
+            if ccw is None or cw is None:
+                continue
+            diff = ccw[col] - cw[col]
+            se = math.hypot(ccw[col + "_se"], cw[col + "_se"])
+            word = {"+": "CCW higher", "-": "CW higher", "0": "no resolved difference"}[
+                _verdict(diff, se)
+            ]
+            parts.append(f"{label} {diff:+.1f} ± {se:.1f} points ({word})")
+        if parts:
+            out.append(f"- A = {amp} deg, CCW minus CW: {'; '.join(parts)}.")
+    if out:
+        out.insert(
+            0, "**CCW versus CW** (an open question of the method: do the two senses differ?)."
+        )
+    return out
+
+
 def farm_summary(tables: dict[str, Any]) -> list[str]:
     """Which strategies gain farm power, and at what cost to T1."""
     two = tables.get("two_turbine")
@@ -403,6 +433,8 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         *hypothesis_pitch_activity(tables),
         "",
         *farm_summary(tables),
+        "",
+        *helix_direction(tables),
         "",
         "**Direction of the helix (Case I).** CCW/CW name the pitch-frequency rule "
         "(CCW: blade pitch at f_r + f_e); the measured turning of the wake centre:",

@@ -230,8 +230,10 @@ def seed_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
     per_seed = {}
     for seed in seeds:
         own = [r for r in runs if r.identity["seed"] == seed]
-        per_seed[seed] = {"single_turbine": single_turbine_table(own),
-                          "two_turbine": two_turbine_table(own)}
+        per_seed[seed] = {
+            "single_turbine": single_turbine_table(own),
+            "two_turbine": two_turbine_table(own),
+        }
     rows: list[dict[str, float | str]] = []
     for case in CASE_NAMES:
         if case == BASELINE_CASE:
