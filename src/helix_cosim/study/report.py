@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import xarray as xr
 
 from helix_cosim.study.cases import (
     BASELINE_STROUHAL,
@@ -20,6 +21,7 @@ from helix_cosim.study.cases import (
 )
 from helix_cosim.study.data import StudyRun, load_runs, select
 from helix_cosim.study.figures import all_figures
+from helix_cosim.study.inflow import UPSTREAM_D, inflow_statistics
 from helix_cosim.study.metrics import wake_rotation_rate
 from helix_cosim.study.runner import STUDY_FILE
 from helix_cosim.study.tables import SEED_QUANTITIES, build_tables, write_tables
@@ -255,6 +257,28 @@ def wake_rotation(runs: list[StudyRun]) -> list[str]:
     return out
 
 
+def inflow_lines(runs: list[StudyRun]) -> list[str]:
+    """The inflow each seed's greedy single-turbine run saw, against the targets."""
+    out = []
+    for run in select(
+        runs, flow_set="caseII", layout="1T", case="greedy", strouhal=BASELINE_STROUHAL
+    ):
+        path = run.flow_dir / "flow_means.nc"
+        if not path.is_file():
+            continue
+        with xr.open_dataset(path, engine="h5netcdf") as means:
+            grid = run.identity["grid"]
+            stats = inflow_statistics(means.load(), 0.5 * grid["ny"] * grid["dy"])
+        out.append(
+            f"- Inflow as simulated (seed {run.identity['seed']}, greedy single-turbine run, "
+            f"time mean after the spin-up, {UPSTREAM_D:g} D ahead of T1 on its axis): hub "
+            f"speed {stats.hub_speed:.2f} m/s (target 9.0), TI "
+            f"{100 * stats.turbulence_intensity:.1f} % (target 5), shear exponent "
+            f"{stats.shear_exponent:.3f} (power law fitted over the rotor span)."
+        )
+    return out
+
+
 def timing_section(root: Path, runs: list[StudyRun]) -> list[str]:
     """Wall time of the invocations and of the runs, and where it went (per unit)."""
     lines = []
@@ -396,6 +420,7 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         "",
         "## Set-up",
         *_settings_section(settings, note),
+        *inflow_lines(runs),
         "",
         "Reproduce (resumable; finished runs are kept): `helix-cosim study --resolution "
         f"{settings.resolution} --spin-up {settings.spin_up:g} --averaging "

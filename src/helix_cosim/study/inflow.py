@@ -1,0 +1,51 @@
+"""The inflow as simulated: hub-height speed, turbulence intensity and shear upstream of T1.
+
+The study asks for 9 m/s and TI 5 % at hub height; what the LES delivers on a given grid
+differs (the Mann box is filtered by the grid, the wall model and the SGS model shape the
+profile), so the report states the measured values next to the targets. They come from the
+greedy single-turbine run's time-mean fields (``flow/flow_means.nc``: ``u`` and the variance
+``uu``) at ``UPSTREAM_D`` rotor diameters ahead of T1 on its axis, where the rotor's induction
+is small: the on-axis deficit of an actuator disk, a (1 + xi / sqrt(1 + xi^2)) with
+xi = x / R, is 3 % of a at 2 D upstream (xi = -4), under 1 % of the free stream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from helix_cosim.study.cases import FIRST_ROTOR_X_D, HUB_HEIGHT, ROTOR_DIAMETER
+
+#: distance ahead of T1 at which the inflow is measured [rotor diameters]
+UPSTREAM_D = 2.0
+#: heights of the power-law shear fit: the rotor's span, bottom tip to top tip [m]
+SHEAR_FIT_HEIGHTS = np.linspace(
+    HUB_HEIGHT - 0.45 * ROTOR_DIAMETER, HUB_HEIGHT + 0.45 * ROTOR_DIAMETER, 9
+)
+
+
+@dataclass(frozen=True)
+class InflowStatistics:
+    """Measured inflow: hub speed [m/s], TI = sigma_u / U at hub height [-], power-law shear
+    exponent fitted over the rotor span [-]."""
+
+    hub_speed: float
+    turbulence_intensity: float
+    shear_exponent: float
+
+
+def inflow_statistics(means: xr.Dataset, hub_y: float) -> InflowStatistics:
+    """Inflow statistics of a run's time-mean fields (``u``, ``uu`` on x, y, z) on T1's
+    axis, ``UPSTREAM_D`` ahead of it."""
+    for name in ("u", "uu"):
+        if name not in means:
+            raise ValueError(f"flow means lack {name!r}; have {', '.join(map(str, means))}")
+    x = (FIRST_ROTOR_X_D - UPSTREAM_D) * ROTOR_DIAMETER
+    profile = means[["u", "uu"]].interp(x=x, y=hub_y)
+    u_hub = float(profile["u"].interp(z=HUB_HEIGHT))
+    ti = float(np.sqrt(max(float(profile["uu"].interp(z=HUB_HEIGHT)), 0.0))) / u_hub
+    u = profile["u"].interp(z=SHEAR_FIT_HEIGHTS).values
+    alpha = float(np.polyfit(np.log(SHEAR_FIT_HEIGHTS / HUB_HEIGHT), np.log(u), 1)[0])
+    return InflowStatistics(u_hub, ti, alpha)
