@@ -26,7 +26,7 @@ def _means(alpha: float, ti: float, hub_speed: float = 9.0) -> xr.Dataset:
 
 @pytest.mark.parametrize("alpha,ti", [(0.1, 0.05), (0.2, 0.08)])
 def test_recovers_the_power_law_and_ti(alpha: float, ti: float) -> None:
-    stats = inflow_statistics(_means(alpha, ti), hub_y=600.0)
+    stats = inflow_statistics(_means(alpha, ti))
     # linear interpolation of a power law between 20 m grid points: ~0.2 % at the hub
     assert stats.hub_speed == pytest.approx(9.0, rel=3e-3)
     assert stats.turbulence_intensity == pytest.approx(ti, rel=3e-3)
@@ -35,4 +35,4 @@ def test_recovers_the_power_law_and_ti(alpha: float, ti: float) -> None:
 
 def test_missing_variance_is_named() -> None:
     with pytest.raises(ValueError, match="'uu'"):
-        inflow_statistics(_means(0.1, 0.05)[["u"]], hub_y=600.0)
+        inflow_statistics(_means(0.1, 0.05)[["u"]])

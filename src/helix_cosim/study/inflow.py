@@ -4,9 +4,11 @@ The study asks for 9 m/s and TI 5 % at hub height; what the LES delivers on a gi
 differs (the Mann box is filtered by the grid, the wall model and the SGS model shape the
 profile), so the report states the measured values next to the targets. They come from the
 greedy single-turbine run's time-mean fields (``flow/flow_means.nc``: ``u`` and the variance
-``uu``) at ``UPSTREAM_D`` rotor diameters ahead of T1 on its axis, where the rotor's induction
-is small: the on-axis deficit of an actuator disk, a (1 + xi / sqrt(1 + xi^2)) with
-xi = x / R, is 3 % of a at 2 D upstream (xi = -4), under 1 % of the free stream.
+``uu``) in the cross-plane ``UPSTREAM_D`` rotor diameters ahead of T1, averaged over the
+domain's width: one point's 800-s variance is a noisy estimate (TI scatters by ~0.6 points
+across y at 20 m), and the plane is far enough ahead for the rotor's induction to be small
+(the on-axis deficit of an actuator disk, a (1 + xi / sqrt(1 + xi^2)) with xi = x / R, is 3 %
+of a at 2 D upstream, xi = -4: under 1 % of the free stream, and less off the axis).
 """
 
 from __future__ import annotations
@@ -36,14 +38,15 @@ class InflowStatistics:
     shear_exponent: float
 
 
-def inflow_statistics(means: xr.Dataset, hub_y: float) -> InflowStatistics:
-    """Inflow statistics of a run's time-mean fields (``u``, ``uu`` on x, y, z) on T1's
-    axis, ``UPSTREAM_D`` ahead of it."""
+def inflow_statistics(means: xr.Dataset) -> InflowStatistics:
+    """Inflow statistics of a run's time-mean fields (``u``, ``uu`` on x, y, z) in the plane
+    ``UPSTREAM_D`` ahead of T1, averaged over y: U = <u>_y, TI = sqrt(<u'u'>_y) / U at hub
+    height, and the shear exponent of <u>_y over the rotor span."""
     for name in ("u", "uu"):
         if name not in means:
             raise ValueError(f"flow means lack {name!r}; have {', '.join(map(str, means))}")
     x = (FIRST_ROTOR_X_D - UPSTREAM_D) * ROTOR_DIAMETER
-    profile = means[["u", "uu"]].interp(x=x, y=hub_y)
+    profile = means[["u", "uu"]].interp(x=x).mean("y")
     u_hub = float(profile["u"].interp(z=HUB_HEIGHT))
     ti = float(np.sqrt(max(float(profile["uu"].interp(z=HUB_HEIGHT)), 0.0))) / u_hub
     u = profile["u"].interp(z=SHEAR_FIT_HEIGHTS).values

@@ -267,11 +267,11 @@ def inflow_lines(runs: list[StudyRun]) -> list[str]:
         if not path.is_file():
             continue
         with xr.open_dataset(path, engine="h5netcdf") as means:
-            grid = run.identity["grid"]
-            stats = inflow_statistics(means.load(), 0.5 * grid["ny"] * grid["dy"])
+            stats = inflow_statistics(means.load())
         out.append(
             f"- Inflow as simulated (seed {run.identity['seed']}, greedy single-turbine run, "
-            f"time mean after the spin-up, {UPSTREAM_D:g} D ahead of T1 on its axis): hub "
+            f"time mean after the spin-up, {UPSTREAM_D:g} D ahead of T1, averaged across the "
+            "domain's width): hub "
             f"speed {stats.hub_speed:.2f} m/s (target 9.0), TI "
             f"{100 * stats.turbulence_intensity:.1f} % (target 5), shear exponent "
             f"{stats.shear_exponent:.3f} (power law fitted over the rotor span)."
