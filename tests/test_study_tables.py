@@ -175,7 +175,10 @@ def test_seed_table_keeps_each_seed_apart(tmp_path: Path) -> None:
         for i, case in enumerate(CASE_NAMES):
             runs.append(_run("1T", case, 1.0, seed=seed))
             runs.append(_run("2T", case, 1.0, t2_scale=1.0 + gain * i, seed=seed))
+    runs.append(_run("1T", "dic4", 1.0, strouhal=0.4, seed=1))  # the sweep: first seed only
     tables = build_tables(runs, "dic4")
+    # every sweep row on the sweep's inflow, St 0.25 included
+    assert [r["n_seeds"] for r in tables["strouhal_sweep"]] == [1.0, 1.0]
     rows = {r["case"]: r for r in tables["seeds"]}
     assert "greedy" not in rows and len(rows) == len(CASE_NAMES) - 1
     i = CASE_NAMES.index("ccw4")

@@ -197,11 +197,23 @@ def strouhal_sweep_table(runs: list[StudyRun], sweep_case: str) -> list[dict[str
     sweep = select(runs, flow_set="caseII", layout="1T", case=sweep_case)
     if not base or not sweep:
         return []
+    groups = {
+        st: [r for r in sweep if abs(float(r.identity["strouhal"]) - st) < 1e-9]
+        for st in sorted({float(r.identity["strouhal"]) for r in sweep})
+    }
+    # every Strouhal number on the same inflows (the sweep runs on the first seed only, the
+    # St 0.25 case on all seeds)
+    seeds = set.intersection(*({r.identity["seed"] for r in g} for g in groups.values()))
     rows: list[dict[str, float | str]] = []
-    for st in sorted({float(r.identity["strouhal"]) for r in sweep}):
-        sel = [r for r in sweep if abs(float(r.identity["strouhal"]) - st) < 1e-9]
+    for st, group in groups.items():
         row: dict[str, float | str] = {"case": sweep_case, "strouhal": st}
-        row.update(_relative_row(sel, base, SWEEP_RELATIVE))
+        row.update(
+            _relative_row(
+                [r for r in group if r.identity["seed"] in seeds],
+                [r for r in base if r.identity["seed"] in seeds],
+                SWEEP_RELATIVE,
+            )
+        )
         rows.append(row)
     return rows
 
