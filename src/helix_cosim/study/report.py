@@ -352,7 +352,8 @@ def _settings_section(settings: StudySettings, note: str) -> list[str]:
         f"{settings.case1_spin_up:g} s, then {settings.case1_periods:g} periods.",
         f"- Strouhal sweep: {settings.sweep_case} at St "
         f"{', '.join(f'{s:g}' for s in sorted({*settings.strouhal_sweep, BASELINE_STROUHAL}))}"
-        f" on one turbine (same averaging window, so fewer periods at low St).",
+        f" on one turbine, inflow seed {settings.seeds[0]} (same averaging window, so fewer "
+        "periods at low St).",
         f"- Macro step {settings.base_step:g} s (turbines, controllers), flow every "
         f"{settings.flow_rate} steps ({settings.base_step * settings.flow_rate:g} s), "
         f"recording every {settings.record_interval:g} s.",
