@@ -62,6 +62,25 @@ def test_study_runs_cover_both_layouts_case1_and_sweep() -> None:
     assert sorted(r.case for r in sub) == ["cw4", "cw4", "greedy", "greedy"]
 
 
+def test_a_helix_sweep_adds_its_own_runs_and_old_settings_still_load() -> None:
+    s = StudySettings(strouhal_sweep=(0.15, 0.5), sweep_cases=("dic4", "ccw4"))
+    sweep = study_runs(s, sets=("sweep",))
+    assert sorted(r.run_id for r in sweep) == [
+        "caseII_1T_s1_ccw4_St0.15",
+        "caseII_1T_s1_ccw4_St0.5",
+        "caseII_1T_s1_dic4_St0.15",
+        "caseII_1T_s1_dic4_St0.5",
+    ]
+    ccw = next(r for r in sweep if r.case == "ccw4")
+    assert ccw.scenario_dict(Path("/fmus"))["turbines"][0]["controller_parameters"][
+        "strouhal"
+    ] == pytest.approx(0.15)
+    # study.json written before sweep_cases existed
+    old = {**StudySettings().to_dict(), "sweep_case": "dic4"}
+    del old["sweep_cases"]
+    assert StudySettings.from_dict(old).sweep_cases == ("dic4",)
+
+
 def test_scenario_dict_validates_and_sets_the_strategy(tmp_path: Path) -> None:
     s = StudySettings(resolution="coarse", seeds=(3,))
     run = next(r for r in study_runs(s, sets=("caseII",)) if r.run_id == "caseII_2T_s3_ccw2.5")
@@ -91,7 +110,8 @@ def test_identity_hash_changes_with_what_defines_a_run() -> None:
         ({"averaging": 0.0}, "averaging"),
         ({"spin_up": -1.0}, "spin_up"),
         ({"seeds": ()}, "seeds"),
-        ({"sweep_case": "sic1"}, "sweep_case"),
+        ({"sweep_cases": ("sic1",)}, "sweep case 'sic1'"),
+        ({"sweep_cases": ()}, "sweep_cases is empty"),
         ({"case1_cases": ("helix",)}, "helix"),
     ],
 )

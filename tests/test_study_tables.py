@@ -12,7 +12,12 @@ import xarray as xr
 
 from helix_cosim.study.cases import CASE_NAMES, RESOLUTIONS
 from helix_cosim.study.data import StudyRun
-from helix_cosim.study.report import helix_direction, seed_agreement, seed_consistency
+from helix_cosim.study.report import (
+    helix_direction,
+    seed_agreement,
+    seed_consistency,
+    sweep_summary,
+)
 from helix_cosim.study.tables import build_tables, write_tables
 
 SPIN_UP, DT, N = 100.0, 0.4, 3000
@@ -73,7 +78,7 @@ def tables() -> dict:
         runs.append(_run("1T", case, scale, pitch_amp_deg=float(i)))
         runs.append(_run("2T", case, scale, t2_scale=1.0 + 0.02 * i))
     runs.append(_run("1T", "dic4", 1.0, strouhal=0.4))
-    return build_tables(runs, "dic4")
+    return build_tables(runs, ("dic4",))
 
 
 def test_single_turbine_numbers(tables: dict) -> None:
@@ -109,8 +114,20 @@ def test_two_turbine_numbers(tables: dict) -> None:
 
 def test_sweep_rows(tables: dict) -> None:
     rows = tables["strouhal_sweep"]
-    assert [r["strouhal"] for r in rows] == [0.25, 0.4]
+    assert [(r["case"], r["strouhal"]) for r in rows] == [("dic4", 0.25), ("dic4", 0.4)]
     assert rows[0]["u_7D_pct"] == pytest.approx(6.0)
+
+
+def test_sweep_of_two_cases_keeps_them_apart(tmp_path: Path) -> None:
+    runs = [_run("1T", c, 1.0) for c in ("greedy", "dic4", "ccw4")]
+    runs += [_run("1T", c, 1.0, strouhal=st) for c in ("dic4", "ccw4") for st in (0.15, 0.5)]
+    rows = build_tables(runs, ("dic4", "ccw4"))["strouhal_sweep"]
+    assert [(r["case"], r["strouhal"]) for r in rows] == [
+        ("dic4", 0.15), ("dic4", 0.25), ("dic4", 0.5),
+        ("ccw4", 0.15), ("ccw4", 0.25), ("ccw4", 0.5),
+    ]  # fmt: skip
+    md = write_tables({"strouhal_sweep": rows}, tmp_path)["strouhal_sweep"]
+    assert md.splitlines()[0].startswith("| case | St |") and md.count("ccw4") == 3
 
 
 def test_csv_schema(tables: dict, tmp_path: Path) -> None:
@@ -158,7 +175,7 @@ def test_csv_schema(tables: dict, tmp_path: Path) -> None:
 
 
 def test_missing_baseline_is_reported_not_raised() -> None:
-    out = build_tables([_run("1T", "ccw4", 1.0)], "dic4")
+    out = build_tables([_run("1T", "ccw4", 1.0)], ("dic4",))
     assert "greedy baseline run is missing" in out["single_turbine"]
     assert isinstance(out["two_turbine"], str)
 
@@ -176,7 +193,7 @@ def test_seed_table_keeps_each_seed_apart(tmp_path: Path) -> None:
             runs.append(_run("1T", case, 1.0, seed=seed))
             runs.append(_run("2T", case, 1.0, t2_scale=1.0 + gain * i, seed=seed))
     runs.append(_run("1T", "dic4", 1.0, strouhal=0.4, seed=1))  # the sweep: first seed only
-    tables = build_tables(runs, "dic4")
+    tables = build_tables(runs, ("dic4",))
     # every sweep row on the sweep's inflow, St 0.25 included
     assert [r["n_seeds"] for r in tables["strouhal_sweep"]] == [1.0, 1.0]
     rows = {r["case"]: r for r in tables["seeds"]}
@@ -208,3 +225,13 @@ def test_ccw_and_cw_compared_at_each_amplitude(tables: dict) -> None:
     step = 2.0 * (CASE_NAMES.index("ccw4") - CASE_NAMES.index("cw4"))
     assert "energy 5D +0.0 ± 0.0 points (no resolved difference)" in lines[2]
     assert f"T2 power {step:+.1f}" in lines[2] and "CW higher" in lines[2]
+
+
+def test_sweep_summary_names_the_best_strouhal_number() -> None:
+    runs = [_run("1T", c, 1.0) for c in ("greedy", "ccw4")]
+    runs += [_run("1T", "ccw4", 1.0, strouhal=st) for st in (0.15, 0.5)]
+    tables = build_tables(runs, ("ccw4",))
+    # synthetic: every St gives the same gain, so the first (lowest) St is the maximum
+    (head, line) = sweep_summary(tables)
+    assert head.startswith("**Strouhal sweep") and line.startswith("- ccw4 (St 0.15, 0.25, 0.5)")
+    assert "at 5D St 0.15" in line and "at 7D St 0.15" in line

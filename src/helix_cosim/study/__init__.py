@@ -1,5 +1,6 @@
 """The helix study (HELIX_METHOD.md): the nine control cases on one and two turbines in
-turbulent inflow, Case I for the mechanism, a DIC Strouhal sweep; resumable parallel runs
+turbulent inflow, Case I for the mechanism, a Strouhal sweep (DIC, optionally the helix);
+resumable parallel runs
 (``runner``), statistics (``metrics``), tables, figures and the generated report.
 
 Entry points: ``helix-cosim study`` (``study.cli.register``) and ``orchestrator/study.py``.

@@ -2,9 +2,10 @@
 
 The nine control cases of HELIX_METHOD.md ("Study set-up") run on two layouts (one turbine;
 two turbines 5 D apart, only the upstream one excited) in turbulent inflow (Case II). Case I
-(uniform laminar inflow) runs a few helix cases for the mechanism figures, and a DIC Strouhal
-sweep runs on the single-turbine layout. Every run is one :class:`RunSpec`; its scenario dict
-follows the schema of :func:`helix_cosim.cosim.scenario.scenario_from_dict`.
+(uniform laminar inflow) runs a few helix cases for the mechanism figures, and a Strouhal
+sweep (DIC by default; helix cases too, if asked) runs on the single-turbine layout. Every
+run is one :class:`RunSpec`; its scenario dict follows the schema of
+:func:`helix_cosim.cosim.scenario.scenario_from_dict`.
 
 Units: SI, except ``*_deg`` keys (degrees), as in scenario files.
 """
@@ -46,6 +47,10 @@ CASE_NAMES = tuple(CONTROL_CASES)
 BASELINE_CASE = "greedy"
 #: strategies with an excitation frequency (they take strouhal, reference_wind_speed, ...)
 DYNAMIC_STRATEGIES = ("dic", "helix_ccw", "helix_cw")
+#: the cases with an excitation frequency (DIC and helix)
+DYNAMIC_CASES = tuple(
+    c for c, (strategy, _) in CONTROL_CASES.items() if strategy in DYNAMIC_STRATEGIES
+)
 
 #: grids by resolution name: cells and spacing [m]. "default" is the flow unit's default
 #: (20 m = D/8.9, 3.2 x 1.2 x 0.8 km, docs/flow.md); "medium" 30 m = D/5.9 on about the same
@@ -91,9 +96,11 @@ class StudySettings:
         case1_spin_up, case1_periods: Case I: spin-up [s] and excitation periods after it.
         case1_cases: Case I control cases (mechanism figures).
         snapshots_per_period: Case I plane snapshots per excitation period.
-        strouhal_sweep: extra DIC Strouhal numbers on the single-turbine layout (the sweep
-            also uses the St 0.25 case ``sweep_case``).
-        sweep_case: the control case whose strategy and amplitude the sweep varies.
+        strouhal_sweep: extra Strouhal numbers on the single-turbine layout (the sweep also
+            uses the St 0.25 runs of the nine cases).
+        sweep_cases: the control cases (strategy and amplitude) whose excitation frequency
+            the sweep varies (HELIX_METHOD.md asks for DIC; a helix case answers the open
+            question of the helix's best frequency).
     """
 
     resolution: str = "default"
@@ -108,7 +115,7 @@ class StudySettings:
     case1_cases: tuple[str, ...] = ("ccw4", "cw4")
     snapshots_per_period: int = 16
     strouhal_sweep: tuple[float, ...] = (0.15, 0.35, 0.5)
-    sweep_case: str = "dic4"
+    sweep_cases: tuple[str, ...] = ("dic4",)
 
     def __post_init__(self) -> None:
         if self.resolution not in RESOLUTIONS:
@@ -123,11 +130,17 @@ class StudySettings:
             raise ValueError(f"seeds must be non-negative integers, got {self.seeds}")
         if self.flow_rate < 1:
             raise ValueError(f"flow_rate must be an integer >= 1, got {self.flow_rate}")
-        for c in (*self.case1_cases, self.sweep_case):
+        for c in (*self.case1_cases, *self.sweep_cases):
             if c not in CONTROL_CASES:
                 raise ValueError(f"case {c!r}: allowed {', '.join(CASE_NAMES)}")
-        if CONTROL_CASES[self.sweep_case][0] not in DYNAMIC_STRATEGIES:
-            raise ValueError(f"sweep_case {self.sweep_case!r} has no excitation frequency")
+        if not self.sweep_cases:
+            raise ValueError(f"sweep_cases is empty: allowed {', '.join(DYNAMIC_CASES)}")
+        for c in self.sweep_cases:
+            if c not in DYNAMIC_CASES:
+                raise ValueError(
+                    f"sweep case {c!r} has no excitation frequency: allowed "
+                    f"{', '.join(DYNAMIC_CASES)}"
+                )
         if any(st <= 0.0 for st in self.strouhal_sweep):
             raise ValueError(f"strouhal_sweep values must be > 0, got {self.strouhal_sweep}")
 
@@ -137,7 +150,9 @@ class StudySettings:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> StudySettings:
         data = dict(data)
-        for key in ("seeds", "case1_cases", "strouhal_sweep"):
+        if "sweep_case" in data:  # study.json of an earlier version: one sweep case
+            data["sweep_cases"] = [data.pop("sweep_case")]
+        for key in ("seeds", "case1_cases", "strouhal_sweep", "sweep_cases"):
             if key in data:
                 data[key] = tuple(data[key])
         return cls(**data)
@@ -274,7 +289,8 @@ def study_runs(
         cases: subset of :data:`CASE_NAMES` for Case II (None: all nine; the baseline is
             always added because every number is relative to it).
         sets: which groups to include: "caseII" (nine cases x two layouts x seeds), "caseI"
-            (mechanism), "sweep" (DIC Strouhal sweep, single turbine, first seed).
+            (mechanism), "sweep" (Strouhal sweep of ``settings.sweep_cases``, single
+            turbine, first seed).
     """
     for s in sets:
         if s not in ("caseII", "caseI", "sweep"):
@@ -311,7 +327,7 @@ def study_runs(
             RunSpec(
                 "caseII",
                 "1T",
-                settings.sweep_case,
+                case,
                 seed,
                 float(st),
                 settings.spin_up,
@@ -319,6 +335,7 @@ def study_runs(
                 0.0,
                 settings,
             )
+            for case in settings.sweep_cases
             for st in settings.strouhal_sweep
             if not math.isclose(st, BASELINE_STROUHAL)
         ]

@@ -10,7 +10,13 @@ import sys
 import time
 from pathlib import Path
 
-from helix_cosim.study.cases import CASE_NAMES, RESOLUTIONS, StudySettings, study_runs
+from helix_cosim.study.cases import (
+    CASE_NAMES,
+    DYNAMIC_CASES,
+    RESOLUTIONS,
+    StudySettings,
+    study_runs,
+)
 
 SETS = ("caseII", "caseI", "sweep")
 
@@ -74,7 +80,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=SETS,
         default=list(SETS),
         help="run groups: caseII (nine cases x two layouts), caseI (mechanism), "
-        "sweep (DIC Strouhal sweep)",
+        "sweep (Strouhal sweep)",
+    )
+    p.add_argument(
+        "--sweep-cases",
+        nargs="+",
+        choices=DYNAMIC_CASES,
+        default=list(d.sweep_cases),
+        help="cases whose Strouhal number the sweep varies (default dic4, as the method asks)",
     )
     p.add_argument(
         "--strouhal",
@@ -109,6 +122,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 averaging=args.averaging,
                 seeds=tuple(args.seeds),
                 strouhal_sweep=tuple(args.strouhal),
+                sweep_cases=tuple(args.sweep_cases),
                 case1_periods=args.case1_periods,
             )
             runs = study_runs(settings, tuple(args.cases) if args.cases else None, tuple(args.sets))

@@ -386,23 +386,27 @@ def farm_energy(two_rows: list[dict], averaging: float, out: Path) -> Path | Non
 
 
 def strouhal_sweep(sweep_rows: list[dict], out: Path) -> Path | None:
-    """DIC Strouhal sweep: change of the rotor-disk mean u at 3, 5, 7 D versus greedy."""
+    """Strouhal sweep: change of the rotor-disk mean u at 3, 5, 7 D versus greedy, one panel
+    per swept case (same y axis)."""
     if not sweep_rows:
         return None
-    st = np.array([r["strouhal"] for r in sweep_rows])
-    fig, ax = plt.subplots(figsize=(6, 3.8))
-    for d, m in zip(("3D", "5D", "7D"), ("o", "s", "^"), strict=True):
-        y = np.array([r[f"u_{d}_pct"] for r in sweep_rows])
-        e = np.array([r[f"u_{d}_pct_se"] for r in sweep_rows])
-        ax.errorbar(st, y, yerr=e, marker=m, capsize=3, label=f"{d}")
-    ax.axhline(0.0, color="0.5", lw=0.8)
-    ax.set_xlabel("Strouhal number St = f_e D / U")
-    ax.set_ylabel("disk-mean u vs greedy [%]")
-    ax.set_title(
-        f"Case II, {sweep_rows[0]['case']} on one turbine: wake velocity vs St", fontsize=9
+    cases = list(dict.fromkeys(r["case"] for r in sweep_rows))
+    fig, axes = plt.subplots(
+        1, len(cases), figsize=(6 * len(cases), 3.8), sharey=True, squeeze=False
     )
-    ax.legend(title="behind T1")
-    ax.grid(alpha=0.3)
+    for ax, case in zip(axes[0], cases, strict=True):
+        rows = [r for r in sweep_rows if r["case"] == case]
+        st = np.array([r["strouhal"] for r in rows])
+        for d, m in zip(("3D", "5D", "7D"), ("o", "s", "^"), strict=True):
+            y = np.array([r[f"u_{d}_pct"] for r in rows])
+            e = np.array([r[f"u_{d}_pct_se"] for r in rows])
+            ax.errorbar(st, y, yerr=e, marker=m, capsize=3, label=f"{d}")
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_xlabel("Strouhal number St = f_e D / U")
+        ax.set_title(f"Case II, {case} on one turbine: wake velocity vs St", fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("disk-mean u vs greedy [%]")
+    axes[0, 0].legend(title="behind T1")
     fig.tight_layout()
     return _save(fig, out)
 

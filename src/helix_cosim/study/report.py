@@ -15,6 +15,7 @@ import xarray as xr
 
 from helix_cosim.study.cases import (
     BASELINE_STROUHAL,
+    DYNAMIC_CASES,
     RESOLUTIONS,
     StudySettings,
     excitation_period,
@@ -33,7 +34,6 @@ SIGNIFICANCE_SE = 2.0
 #: at the same amplitude (the blade pitch frequency ratio (f_r + f_e) / f_e is ~10 here;
 #: 2 is a deliberately loose bar for "far more")
 FAR_MORE_FACTOR = 2.0
-DYNAMIC_CASES = ("dic2.5", "ccw2.5", "cw2.5", "dic4", "ccw4", "cw4")
 
 
 def _row(rows: Any, case: str) -> dict | None:
@@ -182,6 +182,31 @@ def helix_direction(tables: dict[str, Any]) -> list[str]:
         out.insert(
             0, "**CCW versus CW** (an open question of the method: do the two senses differ?)."
         )
+    return out
+
+
+def sweep_summary(tables: dict[str, Any]) -> list[str]:
+    """For each swept case, the Strouhal number with the largest wake-energy gain at 5 and
+    7 D (one inflow seed: read it with the errors)."""
+    rows = tables.get("strouhal_sweep")
+    if isinstance(rows, str) or not rows:
+        return []
+    out = ["**Strouhal sweep: where the wake gains most** (energy versus greedy)."]
+    for case in dict.fromkeys(r["case"] for r in rows):
+        own = [r for r in rows if r["case"] == case]
+        parts = []
+        for d in ("5D", "7D"):
+            col = f"energy_{d}_pct"
+            best, *rest = sorted(own, key=lambda r: -r[col])
+            text = f"at {d} St {best['strouhal']:g} ({_fmt(best, col)}"
+            if rest:  # is the best one resolved against the next best?
+                gap = best[col] - rest[0][col]
+                se = math.hypot(best[col + "_se"], rest[0][col + "_se"])
+                word = "resolved" if _verdict(gap, se) == "+" else "not resolved"
+                text += f", {gap:.1f} ± {se:.1f} points ahead of St {rest[0]['strouhal']:g}: {word}"
+            parts.append(text + ")")
+        tried = ", ".join(f"{r['strouhal']:g}" for r in own)
+        out.append(f"- {case} (St {tried}): largest gain {'; '.join(parts)}.")
     return out
 
 
@@ -350,7 +375,7 @@ def _settings_section(settings: StudySettings, note: str) -> list[str]:
         f"(period {period:.1f} s).",
         f"- Case I (uniform laminar 9 m/s): {', '.join(settings.case1_cases)}, spin-up "
         f"{settings.case1_spin_up:g} s, then {settings.case1_periods:g} periods.",
-        f"- Strouhal sweep: {settings.sweep_case} at St "
+        f"- Strouhal sweep: {', '.join(settings.sweep_cases)} at St "
         f"{', '.join(f'{s:g}' for s in sorted({*settings.strouhal_sweep, BASELINE_STROUHAL}))}"
         f" on one turbine, inflow seed {settings.seeds[0]} (same averaging window, so fewer "
         "periods at low St).",
@@ -397,7 +422,7 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
     runs = load_runs(root, study.get("run_ids"))
     out_dir = docs_dir / "study"
     out_dir.mkdir(parents=True, exist_ok=True)
-    tables = build_tables(runs, settings.sweep_case)
+    tables = build_tables(runs, settings.sweep_cases)
     md = write_tables(tables, out_dir)
     figs = all_figures(
         runs,
@@ -426,7 +451,8 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         "Reproduce (resumable; finished runs are kept): `helix-cosim study --resolution "
         f"{settings.resolution} --spin-up {settings.spin_up:g} --averaging "
         f"{settings.averaging:g} --seeds {' '.join(map(str, settings.seeds))} --strouhal "
-        f"{' '.join(f'{x:g}' for x in settings.strouhal_sweep)} --case1-periods "
+        f"{' '.join(f'{x:g}' for x in settings.strouhal_sweep)} --sweep-cases "
+        f"{' '.join(settings.sweep_cases)} --case1-periods "
         f"{settings.case1_periods:g}` (or `python orchestrator/study.py ...`); "
         "`--no-run` rewrites tables, figures and this page from the runs.",
         "",
@@ -442,7 +468,7 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         md.get("two_turbine", ""),
         "CSV: `docs/study/two_turbine.csv`.",
         "",
-        "## DIC Strouhal sweep (Case II, one turbine), relative to greedy",
+        "## Strouhal sweep (Case II, one turbine), relative to greedy",
         "",
         md.get("strouhal_sweep", ""),
         "## Seed to seed (Case II), each inflow seed on its own, relative to greedy",
@@ -462,6 +488,8 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         "",
         *helix_direction(tables),
         "",
+        *sweep_summary(tables),
+        "",
         "**Direction of the helix (Case I).** CCW/CW name the pitch-frequency rule "
         "(CCW: blade pitch at f_r + f_e); the measured turning of the wake centre:",
         *wake_rotation(runs),
@@ -475,7 +503,7 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
         *fig("series_2.5", "Power and thrust of both turbines, A = 2.5 deg"),
         *fig("series_4", "Power and thrust of both turbines, A = 4 deg"),
         *fig("farm_energy", "Farm energy per strategy"),
-        *fig("strouhal", "DIC Strouhal sweep: wake velocity at 3, 5, 7 D"),
+        *fig("strouhal", "Strouhal sweep: wake velocity at 3, 5, 7 D"),
         "## Run time",
         "",
         *timing_section(root, runs),

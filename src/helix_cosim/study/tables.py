@@ -7,8 +7,8 @@
   numbers (mean |pitch rate|, pitch-rate variance, actuator duty cycle).
 * Two-turbine table (``two_turbine.csv/.md``): mean power of T1, T2 and the farm, variance of
   power and thrust of both turbines, in percent versus greedy.
-* Strouhal sweep (``strouhal_sweep.csv/.md``): the DIC sweep's wake energy and mean disk
-  velocity at 3, 5, 7 D versus greedy.
+* Strouhal sweep (``strouhal_sweep.csv/.md``): wake energy and mean disk velocity at 3, 5,
+  7 D versus greedy for each swept case (DIC by default) and Strouhal number.
 * Seed to seed (``seeds.csv/.md``, with two or more inflow seeds): the main quantities of
   each seed on its own, to check the bootstrap error against the spread between inflows.
 
@@ -189,32 +189,36 @@ def two_turbine_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
     return rows
 
 
-def strouhal_sweep_table(runs: list[StudyRun], sweep_case: str) -> list[dict[str, float | str]]:
-    """Rows (one per Strouhal number, ascending) of the DIC sweep on the single turbine."""
+def strouhal_sweep_table(
+    runs: list[StudyRun], sweep_cases: tuple[str, ...]
+) -> list[dict[str, float | str]]:
+    """Rows (per sweep case, one per Strouhal number, ascending) of the Strouhal sweep on the
+    single turbine."""
     base = select(
         runs, flow_set="caseII", layout="1T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
     )
-    sweep = select(runs, flow_set="caseII", layout="1T", case=sweep_case)
-    if not base or not sweep:
-        return []
-    groups = {
-        st: [r for r in sweep if abs(float(r.identity["strouhal"]) - st) < 1e-9]
-        for st in sorted({float(r.identity["strouhal"]) for r in sweep})
-    }
-    # every Strouhal number on the same inflows (the sweep runs on the first seed only, the
-    # St 0.25 case on all seeds)
-    seeds = set.intersection(*({r.identity["seed"] for r in g} for g in groups.values()))
     rows: list[dict[str, float | str]] = []
-    for st, group in groups.items():
-        row: dict[str, float | str] = {"case": sweep_case, "strouhal": st}
-        row.update(
-            _relative_row(
-                [r for r in group if r.identity["seed"] in seeds],
-                [r for r in base if r.identity["seed"] in seeds],
-                SWEEP_RELATIVE,
+    for case in sweep_cases:
+        sweep = select(runs, flow_set="caseII", layout="1T", case=case)
+        if not base or not sweep:
+            continue
+        groups = {
+            st: [r for r in sweep if abs(float(r.identity["strouhal"]) - st) < 1e-9]
+            for st in sorted({float(r.identity["strouhal"]) for r in sweep})
+        }
+        # every Strouhal number on the same inflows (the sweep runs on the first seed only,
+        # the St 0.25 case on all seeds)
+        seeds = set.intersection(*({r.identity["seed"] for r in g} for g in groups.values()))
+        for st, group in groups.items():
+            row: dict[str, float | str] = {"case": case, "strouhal": st}
+            row.update(
+                _relative_row(
+                    [r for r in group if r.identity["seed"] in seeds],
+                    [r for r in base if r.identity["seed"] in seeds],
+                    SWEEP_RELATIVE,
+                )
             )
-        )
-        rows.append(row)
+            rows.append(row)
     return rows
 
 
@@ -340,19 +344,20 @@ TWO_HEADERS = {
     "var_thrust_T2_pct": "var thrust T2 [%]",
 }
 SWEEP_HEADERS = {
+    "case": "case",
     "strouhal": "St",
     **{f"u_{d}_pct": f"u {d} [%]" for d in PROBE_DISTANCES},
     **{f"energy_{d}_pct": f"energy {d} [%]" for d in PROBE_DISTANCES},
 }
 
 
-def build_tables(runs: list[StudyRun], sweep_case: str) -> dict[str, list | str]:
+def build_tables(runs: list[StudyRun], sweep_cases: tuple[str, ...]) -> dict[str, list | str]:
     """{table name: rows}, or {table name: reason} where the runs do not allow the table."""
     out: dict[str, list | str] = {}
     for name, make in (
         ("single_turbine", single_turbine_table),
         ("two_turbine", two_turbine_table),
-        ("strouhal_sweep", lambda rs: strouhal_sweep_table(rs, sweep_case)),
+        ("strouhal_sweep", lambda rs: strouhal_sweep_table(rs, sweep_cases)),
         ("seeds", seed_table),
     ):
         try:
