@@ -25,14 +25,13 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from . import jit
 from .grid import Grid
 
 #: Default Gaussian width in cells of max(dx, dy, dz) (see module docstring).
 DEFAULT_KERNEL_WIDTH_CELLS = 2.0
 #: Kernel truncation radius in units of eps (exp(-9) = 1.2e-4 of the peak).
 KERNEL_CUTOFF = 3.0
-
-_JIT = {"cache": True}
 
 
 def polar_points(
@@ -95,7 +94,7 @@ def _weights_1d(
     return start, wts / total[:, None]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**jit.EXACT)
 def _spread_plane(f, jy0, wy, kz0, wz, plane):
     """plane[y, z] += sum_p f_p wy_p(y) wz_p(z) (periodic y, clipped z)."""
     ny, nzp = plane.shape
@@ -112,7 +111,7 @@ def _spread_plane(f, jy0, wy, kz0, wz, plane):
                     plane[j, k] += fb * wz[p, c]
 
 
-@nb.njit(**_JIT)
+@nb.njit(**jit.EXACT)
 def _sample_plane(plane, jy0, wy, kz0, wz, out):
     """out_p = sum wy_p(y) wz_p(z) plane[y, z]."""
     ny, nzp = plane.shape

@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import numba as nb
 
-# fastmath without "nnan"/"ninf": NaNs must survive so that the blow-up check sees them.
-_JIT = {"cache": True, "fastmath": {"nsz", "arcp", "contract", "reassoc"}}
+from . import jit
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.FAST)
 def momentum_rhs(u, v, w, nu, tau_x, tau_y, coef, ru, rv, rw):
     """ru, rv, rw = -div(u_j u_i) + div(2 nu S_ij)  [m/s^2]; rw[..., 0] = rw[..., nz] = 0.
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-_JIT = {"cache": True}
+from . import jit
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.EXACT)
 def divergence(u, v, w, dx, dy, dz, out):
     """Cell-centre divergence of (u, v, w) [1/s] into ``out`` (nx, ny, nz)."""
     idx, idy, idz = 1.0 / dx, 1.0 / dy, 1.0 / dz
@@ -32,7 +32,7 @@ def divergence(u, v, w, dx, dy, dz, out):
                 )
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.EXACT)
 def subtract_gradient(u, v, w, phi, dx, dy, dz):
     """u -= d(phi)/dx etc. on the faces; w at the walls (k = 0, nz) is left untouched."""
     idx, idy, idz = 1.0 / dx, 1.0 / dy, 1.0 / dz
@@ -48,7 +48,7 @@ def subtract_gradient(u, v, w, phi, dx, dy, dz):
                     w[i, j, k] -= (phi[i, j, k] - phi[i, j, k - 1]) * idz
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.EXACT)
 def cfl_rows(u, v, w, dt, dx, dy, dz, row_max, row_arg, row_bad):
     """Per x-index: largest CFL number and where; first cell with a non-finite value.
 
@@ -84,7 +84,7 @@ def cfl_rows(u, v, w, dt, dx, dy, dz, row_max, row_arg, row_bad):
         row_bad[i] = bad
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.EXACT)
 def face_to_centre(u, v, w, uc, vc, wc):
     """Interpolate the face velocities to the cell centres (linear, second order)."""
     nx, ny, nz = uc.shape

@@ -19,12 +19,11 @@ import numba as nb
 import numpy as np
 import scipy.fft
 
+from . import jit
 from .grid import Grid
 
-_JIT = {"cache": True}
 
-
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.EXACT)
 def _thomas_solve(rhs, cprime, inv_den):
     """Solve the factorised tridiagonal systems (sub/super diagonal = 1) in place along z."""
     nkx, nky, nz = rhs.shape

@@ -18,14 +18,13 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import jit
+
 #: von Karman constant [-].
 KAPPA = 0.41
 
 #: Default Smagorinsky constant [-] (see module docstring).
 SMAGORINSKY_CONSTANT = 0.16
-
-# fastmath without "nnan"/"ninf": NaNs must survive so that the blow-up check sees them.
-_JIT = {"cache": True, "fastmath": {"nsz", "arcp", "contract", "reassoc"}}
 
 
 def mixing_length(
@@ -49,7 +48,7 @@ def mixing_length(
     return 1.0 / np.sqrt(inv2)
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.FAST)
 def eddy_viscosity(u, v, w, dudz_wall, dvdz_wall, length, nu_molecular, coef, nu):
     """Total viscosity nu = nu_molecular + l(z)^2 |S| at cell centres [m^2/s].
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numba as nb
 
+from . import jit
+
 #: Williamson RK3 coefficients.
 RK3_A = (0.0, -5.0 / 9.0, -153.0 / 128.0)
 RK3_B = (1.0 / 3.0, 15.0 / 16.0, 8.0 / 15.0)
@@ -29,11 +31,8 @@ RK3_C = (0.0, 1.0 / 3.0, 3.0 / 4.0)
 #: advection, with margin for the SGS diffusion and the fringe term.
 DEFAULT_CFL_LIMIT = 1.2
 
-# fastmath without "nnan"/"ninf": NaNs must survive so that the blow-up check sees them.
-_JIT = {"cache": True, "fastmath": {"nsz", "arcp", "contract", "reassoc"}}
 
-
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.FAST)
 def stage_update(
     u, v, w, qu, qv, qw, ru, rv, rw, fu, fv, fw, body, lam_u, lam_c, tu, tv, tw, a, b, dt
 ):

@@ -16,10 +16,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import jit
 from .sgs import KAPPA
-
-# fastmath without "nnan"/"ninf": NaNs must survive so that the blow-up check sees them.
-_JIT = {"cache": True, "fastmath": {"nsz", "arcp", "contract", "reassoc"}}
 
 
 def log_law_speed(z: np.ndarray | float, u_star: float, z0: float) -> np.ndarray | float:
@@ -34,7 +32,7 @@ def friction_velocity(speed: float, height: float, z0: float) -> float:
     return KAPPA * speed / float(np.log(height / z0))
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(parallel=True, **jit.FAST)
 def wall_stress(u, v, z1, z0, tau_x, tau_y, dudz, dvdz):
     """Kinematic wall stress [m^2/s^2] and log-law gradients [1/s] at the u and v points.
 
