@@ -12,6 +12,7 @@ import numpy as np
 import xarray as xr
 
 from helix_cosim.cosim.recorder import open_timeseries
+from helix_cosim.study.cases import BASELINE_STROUHAL
 from helix_cosim.study.runner import CASE_FILE
 
 
@@ -98,3 +99,11 @@ def select(runs: list[StudyRun], **match: Any) -> list[StudyRun]:
         if ok:
             out.append(r)
     return sorted(out, key=lambda r: r.identity["seed"])
+
+
+def case_runs(
+    runs: list[StudyRun], layout: str, case: str, strouhal: float = BASELINE_STROUHAL
+) -> list[StudyRun]:
+    """The Case II runs of ``case`` on ``layout`` at ``strouhal`` (one per seed, by seed):
+    what every table row and figure compares."""
+    return select(runs, flow_set="caseII", layout=layout, case=case, strouhal=strouhal)

@@ -25,7 +25,7 @@ from helix_cosim.study.cases import (  # noqa: E402
     ROTOR_DIAMETER,
     excitation_period,
 )
-from helix_cosim.study.data import StudyRun, select  # noqa: E402
+from helix_cosim.study.data import StudyRun, case_runs, select  # noqa: E402
 
 DPI = 110
 DISTANCES_D = (3.0, 5.0, 7.0)
@@ -200,14 +200,12 @@ def mean_velocity_change(runs: list[StudyRun], cases: tuple[str, ...], out: Path
     """Case II, single turbine: time-mean u of each case minus greedy (paired by inflow seed,
     averaged over the seeds): top view at hub height, side view through the axis,
     cross-sections at 3, 5, 7 D (seen from upstream)."""
-    bases = select(
-        runs, flow_set="caseII", layout="1T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
-    )
+    bases = case_runs(runs, "1T", BASELINE_CASE)
     if not bases:
         return None
     rows, changes = [], []
     for c in cases:
-        sel = select(runs, flow_set="caseII", layout="1T", case=c, strouhal=BASELINE_STROUHAL)
+        sel = case_runs(runs, "1T", c)
         du = _paired_mean_change(sel, bases) if sel else None
         if du is not None:
             rows.append(sel[0])

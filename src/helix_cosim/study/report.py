@@ -14,13 +14,14 @@ import numpy as np
 import xarray as xr
 
 from helix_cosim.study.cases import (
+    BASELINE_CASE,
     BASELINE_STROUHAL,
     DYNAMIC_CASES,
     RESOLUTIONS,
     StudySettings,
     excitation_period,
 )
-from helix_cosim.study.data import StudyRun, load_runs, select
+from helix_cosim.study.data import StudyRun, case_runs, load_runs, select
 from helix_cosim.study.figures import all_figures
 from helix_cosim.study.inflow import UPSTREAM_D, inflow_statistics
 from helix_cosim.study.metrics import wake_rotation_rate
@@ -285,9 +286,7 @@ def wake_rotation(runs: list[StudyRun]) -> list[str]:
 def inflow_lines(runs: list[StudyRun]) -> list[str]:
     """The inflow each seed's greedy single-turbine run saw, against the targets."""
     out = []
-    for run in select(
-        runs, flow_set="caseII", layout="1T", case="greedy", strouhal=BASELINE_STROUHAL
-    ):
+    for run in case_runs(runs, "1T", BASELINE_CASE):
         path = run.flow_dir / "flow_means.nc"
         if not path.is_file():
             continue

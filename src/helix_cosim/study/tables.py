@@ -34,7 +34,7 @@ from helix_cosim.study.cases import (
     CASE_NAMES,
     excitation_period,
 )
-from helix_cosim.study.data import StudyRun, select
+from helix_cosim.study.data import StudyRun, case_runs, select
 from helix_cosim.study.metrics import (
     actuator_duty_cycle,
     mean_abs_rate,
@@ -148,45 +148,51 @@ def _mean_mw(runs: list[StudyRun], get: Callable[[StudyRun], np.ndarray]) -> flo
     return float(np.mean(np.concatenate([get(r) for r in runs]))) / 1e6
 
 
-def single_turbine_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
-    """Rows (one per case present, in the order of CASE_NAMES) of the single-turbine table."""
-    base = select(
-        runs, flow_set="caseII", layout="1T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
-    )
+def _case_table(
+    runs: list[StudyRun],
+    layout: str,
+    specs: list[Relative],
+    absolute: Callable[[list[StudyRun]], dict[str, float]],
+) -> list[dict[str, float | str]]:
+    """Rows (one per case present, in the order of CASE_NAMES) of the Case II table of
+    ``layout``: the ``specs`` relative to greedy, then the ``absolute`` columns."""
+    base = case_runs(runs, layout, BASELINE_CASE)
     if not base:
-        raise ValueError("single-turbine table: the greedy baseline run is missing")
+        name = {"1T": "single-turbine", "2T": "two-turbine"}[layout]
+        raise ValueError(f"{name} table: the greedy baseline run is missing")
     rows: list[dict[str, float | str]] = []
     for case in CASE_NAMES:
-        sel = select(runs, flow_set="caseII", layout="1T", case=case, strouhal=BASELINE_STROUHAL)
-        if not sel:
-            continue
-        row: dict[str, float | str] = {"case": case}
-        row.update(_relative_row(sel, base, SINGLE_RELATIVE))
-        row["power_T1_MW"] = _mean_mw(sel, _signal("T1_turbine.generator_power"))
-        row.update(_pitch_columns(sel))
-        rows.append(row)
+        sel = case_runs(runs, layout, case)
+        if sel:
+            rows.append({"case": case, **_relative_row(sel, base, specs), **absolute(sel)})
     return rows
+
+
+def single_turbine_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
+    """Rows of the single-turbine table (relative columns, T1 power [MW], pitch activity)."""
+    return _case_table(
+        runs,
+        "1T",
+        SINGLE_RELATIVE,
+        lambda sel: {
+            "power_T1_MW": _mean_mw(sel, _signal("T1_turbine.generator_power")),
+            **_pitch_columns(sel),
+        },
+    )
 
 
 def two_turbine_table(runs: list[StudyRun]) -> list[dict[str, float | str]]:
-    """Rows (one per case present) of the two-turbine table."""
-    base = select(
-        runs, flow_set="caseII", layout="2T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
+    """Rows of the two-turbine table (relative columns, mean powers [MW])."""
+    return _case_table(
+        runs,
+        "2T",
+        TWO_RELATIVE,
+        lambda sel: {
+            "power_T1_MW": _mean_mw(sel, _signal("T1_turbine.generator_power")),
+            "power_T2_MW": _mean_mw(sel, _signal("T2_turbine.generator_power")),
+            "power_total_MW": _mean_mw(sel, _farm_power),
+        },
     )
-    if not base:
-        raise ValueError("two-turbine table: the greedy baseline run is missing")
-    rows: list[dict[str, float | str]] = []
-    for case in CASE_NAMES:
-        sel = select(runs, flow_set="caseII", layout="2T", case=case, strouhal=BASELINE_STROUHAL)
-        if not sel:
-            continue
-        row: dict[str, float | str] = {"case": case}
-        row.update(_relative_row(sel, base, TWO_RELATIVE))
-        row["power_T1_MW"] = _mean_mw(sel, _signal("T1_turbine.generator_power"))
-        row["power_T2_MW"] = _mean_mw(sel, _signal("T2_turbine.generator_power"))
-        row["power_total_MW"] = _mean_mw(sel, _farm_power)
-        rows.append(row)
-    return rows
 
 
 def strouhal_sweep_table(
@@ -194,9 +200,7 @@ def strouhal_sweep_table(
 ) -> list[dict[str, float | str]]:
     """Rows (per sweep case, one per Strouhal number, ascending) of the Strouhal sweep on the
     single turbine."""
-    base = select(
-        runs, flow_set="caseII", layout="1T", case=BASELINE_CASE, strouhal=BASELINE_STROUHAL
-    )
+    base = case_runs(runs, "1T", BASELINE_CASE)
     rows: list[dict[str, float | str]] = []
     for case in sweep_cases:
         sweep = select(runs, flow_set="caseII", layout="1T", case=case)
