@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -35,12 +36,20 @@ def study(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path
     return root, messages
 
 
-def test_the_study_logs_progress_with_an_eta(study: tuple[Path, list]) -> None:
+def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
+    """Every progress line has the runs done, the running runs, the simulated time, the rate
+    and an ETA field (a number once a cost is known; the ETA arithmetic itself is tested in
+    test_study_progress.py)."""
     _, messages = study
     lines = [m for m in messages if m.lstrip().startswith("progress:")]
     assert lines, messages
-    assert all("runs done" in m and "simulated s per wall s" in m for m in lines)
-    assert any("ETA" in m for m in lines)
+    pattern = re.compile(
+        r"progress: [0-2]/2 runs done, running caseII_1T_s1_\S+ \d+ %.*; "
+        r"\d+/12 s simulated, [\d.]+ simulated s per wall s; "
+        r"ETA (unknown|\d+ min \(\d\d:\d\d\))$"
+    )
+    for line in lines:
+        assert pattern.search(line), line
 
 
 def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:
