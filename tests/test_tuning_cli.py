@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import tomllib
 
+import pytest
+
+from helix_cosim.cli import main as helix_cosim_main
 from helix_cosim.control.controller import ControllerConfig
 from helix_cosim.tuning.cli import load_actuator_parameters, main, register
 
@@ -52,11 +55,11 @@ def test_workflow(tmp_path, capsys):
     assert "minimise" in out and "phase lag" in out
 
 
-def test_bad_csv_exits_with_message(tmp_path, capsys):
+@pytest.mark.parametrize("entry", [main, helix_cosim_main], ids=["tuning.cli", "helix-cosim"])
+def test_bad_csv_exits_with_message(entry, tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,pitch_command_deg\n0,1\n")
-    try:
-        main(["tune", "actuator", str(bad), "-o", str(tmp_path / "x.toml")])
-    except SystemExit as exit_:
-        assert exit_.code == 2
-    assert "missing column" in capsys.readouterr().err
+    assert entry(["tune", "actuator", str(bad), "-o", str(tmp_path / "x.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "missing column" in err
+    assert not (tmp_path / "x.toml").exists()

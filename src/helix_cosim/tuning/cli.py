@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -109,20 +110,20 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Dispatch a parsed ``tune`` command; returns the exit code."""
-    return int(args.tune_func(args))
+    """Dispatch a parsed ``tune`` command; returns the exit code (2 with a message on
+    stderr for bad input: both ``helix-cosim tune`` and :func:`main` come through here)."""
+    try:
+        return int(args.tune_func(args))
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Standalone entry point: ``python -m helix_cosim.tuning.cli tune ...``."""
     parser = argparse.ArgumentParser(prog="helix-cosim")
     register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except ValueError as error:
-        parser.exit(2, f"error: {error}\n")
-    return 0
+    return run(parser.parse_args(argv))
 
 
 def load_actuator_parameters(path: Path) -> ActuatorParameters:

@@ -32,10 +32,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from helix_cosim.control.strategies import (
+    DEFAULT_REFERENCE_WIND_SPEED,
+    DEFAULT_ROTOR_DIAMETER,
+    DEFAULT_STROUHAL,
+    excitation_frequency,
+)
+
 # Rotor frequency at 9 m/s, 7.22 rpm (HELIX_METHOD.md / operating curve): 0.1203 Hz.
 DEFAULT_ROTOR_FREQUENCY = 7.22 / 60.0  # Hz
-# f_e for St 0.25, 9 m/s, D 178.3 m (HELIX_METHOD.md).
-DEFAULT_EXCITATION_FREQUENCY = 0.25 * 9.0 / 178.3  # Hz
+# f_e of the study's helix: St 0.25, 9 m/s, D 178.3 m (HELIX_METHOD.md), 0.0126 Hz.
+DEFAULT_EXCITATION_FREQUENCY = excitation_frequency(
+    DEFAULT_STROUHAL, DEFAULT_REFERENCE_WIND_SPEED, DEFAULT_ROTOR_DIAMETER
+)
 # Relative spread of the rotor speed around the design point covered by the ripple bands
 # (the rotor speeds up and slows down with the wind; +-10 % is about +-0.7 rpm at 9 m/s).
 DEFAULT_ROTOR_SPEED_SPREAD = 0.10
@@ -149,12 +158,6 @@ def _gain_db(fc: ca.MX, zeta: ca.MX, f: float) -> ca.MX:
     """20 log10 |H(j 2 pi f)| as a casadi expression."""
     r = f / fc
     return -10.0 * ca.log10((1.0 - r**2) ** 2 + (2.0 * zeta * r) ** 2)
-
-
-def _phase_lag_deg(fc: ca.MX, zeta: ca.MX, f: float) -> ca.MX:
-    """Phase lag of H at f [deg] (0..180)."""
-    r = f / fc
-    return ca.atan2(2.0 * zeta * r, 1.0 - r**2) * 180.0 / math.pi
 
 
 def corner_for_phase_lag(spec: FilterDesignSpec, damping: float = 1.0 / math.sqrt(2.0)) -> float:

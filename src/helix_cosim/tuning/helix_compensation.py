@@ -35,14 +35,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from helix_cosim.control.mbc import blade_azimuths
+from helix_cosim.control.strategies import HELIX_DIRECTIONS
 from helix_cosim.tuning.actuator_casadi import actuator_interval_function, substeps_per_sample
+from helix_cosim.tuning.filter_design import DEFAULT_EXCITATION_FREQUENCY, DEFAULT_ROTOR_FREQUENCY
 from helix_cosim.turbine.actuator import ActuatorParameters
 
 RECORDING_STEP = 0.05  # s, largest step at which the realised pitch is recorded
 SETTLING_TIME = 20.0  # s simulated before the demodulation window (actuator transients die)
 GAIN_BOUNDS = (0.5, 3.0)
-HELIX_DIRECTIONS = ("ccw", "cw")
-BLADE_OFFSETS = 2.0 * np.pi / 3.0 * np.arange(3)
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,8 @@ class HelixCase:
     """Operating point and helix to compensate (SI units)."""
 
     controller_step: float  # s, dt_c
-    rotor_speed: float = 7.22 * 2.0 * math.pi / 60.0  # rad/s (9 m/s, HELIX_METHOD.md)
-    excitation_frequency: float = 0.25 * 9.0 / 178.3  # Hz (St 0.25, 9 m/s, D 178.3 m)
+    rotor_speed: float = 2.0 * math.pi * DEFAULT_ROTOR_FREQUENCY  # rad/s (9 m/s)
+    excitation_frequency: float = DEFAULT_EXCITATION_FREQUENCY  # Hz (St 0.25, 9 m/s, D)
     amplitude: float = math.radians(2.5)  # rad
     direction: str = "ccw"
     periods: int = 1  # excitation periods in the demodulation window
@@ -193,7 +194,7 @@ class _HelixModel:
         gain = ca.MX.sym("gain")
         w_e = 2.0 * math.pi * case.excitation_frequency
         # Commands (3 blades x n_steps): the controller's view at t_n.
-        blade_psi = psi_ctrl[None, :] + BLADE_OFFSETS[:, None]
+        blade_psi = blade_azimuths(psi_ctrl).T  # (3, n_steps)
         arg_e = ca.DM(np.tile(w_e * t_ctrl, (3, 1)))
         if case.direction == "ccw":
             cmd = gain * case.amplitude * ca.sin(ca.DM(blade_psi) + phi + arg_e)
@@ -212,8 +213,8 @@ class _HelixModel:
         before_now = (k - d) < 0
         select_prev = _selection(prev_idx, before_prev, n_steps)
         select_now = _selection(now_idx, before_now, n_steps)
-        u_prev = ca.mtimes(cmd_deg, ca.DM(select_prev))  # (3, n_rec)
-        u_now = ca.mtimes(cmd_deg, ca.DM(select_now))
+        u_prev = ca.mtimes(cmd_deg, select_prev)  # (3, n_rec)
+        u_now = ca.mtimes(cmd_deg, select_now)
         n_sub = substeps_per_sample(h, params.max_substep)
         interval = actuator_interval_function(h, n_sub)
         p = ca.DM(
@@ -231,8 +232,8 @@ class _HelixModel:
             traj = sim(ca.DM([0.0, 0.0]), u_prev[b, :], u_now[b, :], ca.repmat(p, 1, n_rec))
             theta.append(traj[0, :])
         theta_deg = ca.vertcat(*theta)  # (3, n_rec)
-        cos_b = np.cos(psi_rec[None, :] + BLADE_OFFSETS[:, None])
-        sin_b = np.sin(psi_rec[None, :] + BLADE_OFFSETS[:, None])
+        cos_b = np.cos(blade_azimuths(psi_rec).T)
+        sin_b = np.sin(blade_azimuths(psi_rec).T)
         tilt = (2.0 / 3.0) * ca.sum1(theta_deg * ca.DM(cos_b))
         yaw = (2.0 / 3.0) * ca.sum1(theta_deg * ca.DM(sin_b))
         in_window = t_rec > t_rec[-1] - window
@@ -248,12 +249,13 @@ class _HelixModel:
         self.phi, self.gain, self.cost = phi, gain, cost
 
 
-def _selection(index: np.ndarray, before: np.ndarray, n_steps: int) -> np.ndarray:
-    """(n_steps, n) 0/1 matrix picking command ``index[k]`` (zero where ``before``)."""
-    sel = np.zeros((n_steps, len(index)))
+def _selection(index: np.ndarray, before: np.ndarray, n_steps: int) -> ca.DM:
+    """Sparse (n_steps, n) 0/1 matrix picking command ``index[k]`` into column k (an empty
+    column where ``before``): one entry per column, so memory grows with n, not n_steps n."""
     valid = ~before
-    sel[index[valid], np.flatnonzero(valid)] = 1.0
-    return sel
+    rows = [int(i) for i in index[valid]]
+    cols = [int(k) for k in np.flatnonzero(valid)]
+    return ca.DM(ca.Sparsity.triplet(n_steps, len(index), rows, cols), 1.0)
 
 
 def compute_helix_compensation(params: ActuatorParameters, case: HelixCase) -> HelixCompensation:
