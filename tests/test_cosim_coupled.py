@@ -83,4 +83,4 @@ def test_short_coupled_run_exchanges_forces_and_velocities(fmu_dir: Path,
     assert ds["T1_turbine.rotor_wind_speed"].values[-1] == pytest.approx(u_rotor[-1], rel=0.02)
     info = json.loads((result.folder / "run.json").read_text())
     assert info["units"]["flow"]["rate"] == 4
-    assert (result.folder / "flow").is_dir()
+    assert (result.folder / "flow" / "flow_means.nc").is_file()

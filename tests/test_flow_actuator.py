@@ -5,6 +5,7 @@ import pytest
 
 from helix_cosim.flow.actuator import ActuatorDisk, polar_points
 from helix_cosim.flow.grid import Grid
+from helix_cosim.turbine.coupled import make_actuator_grid
 
 RHO = 1.225
 
@@ -24,8 +25,7 @@ def test_point_order_and_azimuth_convention() -> None:
 
 
 def test_grid_matches_turbine_side_definition() -> None:
-    coupled = pytest.importorskip("helix_cosim.turbine.coupled")
-    grid = coupled.make_actuator_grid(2.8, 89.15, 16, 32)
+    grid = make_actuator_grid(2.8, 89.15, 16, 32)
     _, r, psi = polar_points((0.0, 0.0, 0.0), 16, 32, 2.8, 89.15)
     r_t, psi_t = grid.point_radius_azimuth()
     assert np.allclose(r, r_t) and np.allclose(psi, psi_t)

@@ -8,8 +8,6 @@ from helix_cosim.flow.grid import Grid
 from helix_cosim.flow.inflow import TurbulentInflow, UniformInflow
 from helix_cosim.flow.turbulence_box import MannBoxSpec, default_cache_dir, load_or_generate
 
-pytest.importorskip("hipersim")
-
 
 def _spec(seed: int = 3) -> MannBoxSpec:
     # L small against the 320 m x 240 m cross-section so the box holds the large eddies.

@@ -32,6 +32,8 @@ def test_uniform_flow_without_forces_stays_uniform_and_substeps() -> None:
     model.initialize()
     model.step(2.0)  # ceil(2.0 / 0.8) = 3 substeps
     assert model.time == pytest.approx(2.0)
+    # CFL of a substep of 2/3 s at 9 m/s on 20 m cells (one 2-s step would give 0.9)
+    assert model.last_cfl == pytest.approx(9.0 * (2.0 / 3.0) / 20.0, rel=1e-4)
     assert np.allclose(model.solver.u, 9.0, atol=1e-5)
     u, v, w = model.point_velocities(0)
     assert u.shape == (16 * 32,) and np.allclose(u, 9.0, atol=1e-5)

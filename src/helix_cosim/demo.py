@@ -12,6 +12,7 @@ mode, scenarios ``bem_greedy.toml`` and ``bem_helix_ccw.toml``.
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 import tomllib
@@ -61,9 +62,9 @@ def run_les_demo(fmu_dir: Path, output_dir: Path, stop_time: float | None = None
     folders = []
     t_begin = time.perf_counter()
     for strategy, params in LES_DEMO_CASES:
-        raw = json.loads(json.dumps(base))  # deep copy
+        raw = copy.deepcopy(base)
         raw["scenario"]["name"] = f"les_demo_{strategy}"
-        raw["simulation"].update(stop_time=stop, fmu_dir=str(fmu_dir), progress=True)
+        raw["simulation"].update(stop_time=stop, fmu_dir=str(fmu_dir))
         raw["turbines"][0].update(strategy=strategy, controller_parameters=params)
         scenario = scenario_from_dict(raw, source=str(source), base_dir=source.parent)
         print(f"running {scenario.name}: T1 {strategy}, {stop:g} s of "

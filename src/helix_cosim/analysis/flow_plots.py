@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
+from helix_cosim.analysis.plots import turbine_names  # noqa: E402
 from helix_cosim.cosim.recorder import open_timeseries  # noqa: E402
 
 ROTOR_RADIUS = 89.15  # m, DTU 10 MW (circle drawn on the cross-sections)
@@ -149,7 +150,7 @@ def plot_turbine_power(
         ds = open_timeseries(folder)
         t = ds["time"].values
         keep = t >= t_start
-        names = sorted({v.split("_turbine.")[0] for v in ds.data_vars if "_turbine." in v})
+        names = turbine_names(ds)
         farm = np.zeros(int(keep.sum()))
         run_means = {}
         for j, name in enumerate(names[:2]):

@@ -125,7 +125,6 @@ class FilteredDiskCorrection:
         total = weight.sum(axis=1, keepdims=True)
         self._free_speed_weights = weight / np.maximum(total, 1e-300)
         self.n_aux = ya.size
-        self.aux_y, self.aux_z = ya, za  # auxiliary grid [m]
         # area-weighted least-squares plane U = c0 + c1 (y - yc) + c2 (z - zc), scaled by eps
         self._plane_pts = np.column_stack([np.ones_like(y), (y - yc) / eps, (z - zc) / eps])
         self._plane_aux = np.column_stack([np.ones_like(ya), (ya - yc) / eps, (za - zc) / eps])

@@ -81,7 +81,3 @@ class FringeSettings:
     def rates(self, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
         """lambda at the u faces and at the cell centres (used for v and w) [1/s]."""
         return self.rate(grid.x_faces, grid.lx), self.rate(grid.x_centres, grid.lx)
-
-    def start(self, grid: Grid) -> float:
-        """x where the fringe begins [m]."""
-        return grid.lx - self.length

@@ -19,9 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Rotor diameter of the DTU 10 MW reference turbine [m] (shared/reference/dtu10mw).
-DTU10MW_DIAMETER = 178.3
-
 #: Largest prime factor allowed for the periodic sizes nx, ny so that the FFTs stay fast.
 _MAX_FFT_PRIME = 7
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .grid import Grid
+from .wall import friction_velocity, log_law_speed
 
 
 class UniformInflow:
@@ -91,9 +92,11 @@ class TurbulentInflow:
         self._profile = self.mean_profile(grid.z_centres)
 
     def mean_profile(self, z: np.ndarray) -> np.ndarray:
-        """U(z) = U_hub ln(z/z0) / ln(z_hub/z0) [m/s] (0 at and below z0)."""
+        """U(z) = U_hub ln(z/z0) / ln(z_hub/z0) [m/s] (0 at and below z0): the log law
+        through U_hub at hub height."""
         z = np.maximum(np.asarray(z, dtype=np.float64), self.z0)
-        return self.wind_speed * np.log(z / self.z0) / np.log(self.hub_height / self.z0)
+        u_star = friction_velocity(self.wind_speed, self.hub_height, self.z0)
+        return log_law_speed(z, u_star, self.z0)
 
     def _box_plane(self, component: int, xi: float) -> np.ndarray:
         """Box plane (ny, nz) at box coordinate xi [m], linear in x, periodic."""

@@ -89,7 +89,6 @@ class FlowModel:
             inflow = TurbulentInflow(
                 g, cfg.wind_speed, cfg.hub_height, cfg.z0, cfg.ti, box, columns
             )
-        self.inflow = inflow
         inflow.initial_field(solver.u, solver.v, solver.w)
         solver.w[:, :, 0] = 0.0
         solver.w[:, :, -1] = 0.0
@@ -235,10 +234,15 @@ class FlowModel:
         """(n_points, 3) actuator point positions [m]."""
         return self._check_turbine(turbine).xyz.copy()
 
-    def rotor_averaged_wind_speed(self, turbine: int) -> float:
-        """Area-weighted disk average of u at the points (as point_velocities) [m/s]."""
+    def rotor_averaged_wind_speed(self, turbine: int, u: np.ndarray | None = None) -> float:
+        """Area-weighted disk average of u at the points (as point_velocities) [m/s].
+
+        ``u``: the turbine's point u from :meth:`point_velocities` when the caller already
+        has it (the FMU does, every step: sampling and correcting again costs ms).
+        """
         disk = self._check_turbine(turbine)
-        u, _, _ = self.point_velocities(turbine)
+        if u is None:
+            u, _, _ = self.point_velocities(turbine)
         return disk.rotor_average(u)
 
     def probe_values(self) -> dict[str, float]:

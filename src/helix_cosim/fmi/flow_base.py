@@ -146,26 +146,31 @@ class FlowFmuBase(HelixFmuBase):
             self._model.close()
         self._model = FlowModel(self._config())
         self._model.initialize()
-        self._hub = [(self.value(f"t{i}_y"), self.value("hub_height"))
-                     for i in range(self.n_turbines)]
         self._velocity_names = [velocity_names(f"t{i}_") for i in range(self.n_turbines)]
         self._force_names = [force_names(f"t{i}_") for i in range(self.n_turbines)]
+        self._wind_speed_names = [f"t{i}_rotor_wind_speed" for i in range(self.n_turbines)]
+        # probe outputs: (model key, FMI name, value when the wake centre is undefined: the
+        # hub axis of turbine 0), built once rather than every step
+        hub_y, hub_z = self.value("t0_y"), self.value("hub_height")
+        self._probe_outputs = []
+        for key in self._model.probe_values():
+            name = key.replace("_u_disk", "_u").replace("_u3_disk", "_u3")
+            if name in self._values:
+                fallback = hub_y if name.endswith("_wake_y") else hub_z
+                self._probe_outputs.append((key, name, fallback))
         self._publish()
 
     def _publish(self) -> None:
         vals, model = self._values, self._model
         for i in range(self.n_turbines):
-            for names, arr in zip(self._velocity_names[i], model.point_velocities(i),
-                                  strict=True):
+            u, v, w = model.point_velocities(i)
+            for names, arr in zip(self._velocity_names[i], (u, v, w), strict=True):
                 write_points(vals, names, arr)
-            vals[f"t{i}_rotor_wind_speed"] = model.rotor_averaged_wind_speed(i)
-        hub_y, hub_z = self._hub[0]
-        for key, x in model.probe_values().items():
-            name = key.replace("_u_disk", "_u").replace("_u3_disk", "_u3")
-            if not math.isfinite(x):
-                x = hub_y if name.endswith("_wake_y") else hub_z
-            if name in vals:
-                vals[name] = float(x)
+            vals[self._wind_speed_names[i]] = model.rotor_averaged_wind_speed(i, u)
+        probes = model.probe_values()
+        for key, name, fallback in self._probe_outputs:
+            x = probes[key]
+            vals[name] = float(x) if math.isfinite(x) else fallback
 
     def _step(self, t: float, h: float) -> None:
         vals, model = self._values, self._model
