@@ -18,9 +18,12 @@ from conftest import bem_scenario
 
 from helix_cosim.control.controller import ControllerConfig, Measurements, WindTurbineController
 from helix_cosim.control.strategies import make_strategy
+from helix_cosim.cosim.fmu_unit import FmuUnit
+from helix_cosim.cosim.master import Master
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.cosim.runner import run_scenario
 from helix_cosim.cosim.scenario import reference_initial_state, scenario_from_dict
+from helix_cosim.cosim.wiring import build_system
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
 from helix_cosim.turbine.properties import load_turbine
 
@@ -114,3 +117,29 @@ def test_rate_multiplier_holds_a_slow_unit_between_its_steps(fmu_dir: Path,
     assert np.count_nonzero(np.abs(np.diff(pitch)) > 1e-12) > 3 * len(changes)
     info = json.loads((result.folder / "run.json").read_text())
     assert info["units"]["T1_controller"]["rate"] == 4
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_inputs_are_sent_only_when_their_source_has_new_outputs(
+    fmu_dir: Path, monkeypatch: pytest.MonkeyPatch, algorithm: str
+) -> None:
+    """controller_rate = 4: over 40 base steps the controller has new commands 10 times, so
+    the turbine gets them 10 times, not 40 (Jacobi: 11, the outputs read after the
+    initialisation come at step 0, each controller step's one step later), and the
+    controller gets the turbine's measurements only at its own 10 steps."""
+    raw = bem_scenario(fmu_dir, "dic", stop_time=2.0, base_step=0.05, algorithm=algorithm,
+                       controller_rate=4, name="sends")  # fmt: skip
+    master = Master(build_system(scenario_from_dict(raw, source="test")))
+    master.instantiate(2.0)
+    master.initialize()
+    sent: list[str] = []
+    real_set = FmuUnit.set_reals
+    monkeypatch.setattr(
+        FmuUnit, "set_reals", lambda self, vrs, values: (sent.append(self.name),
+                                                         real_set(self, vrs, values))[1]
+    )  # fmt: skip
+    for _ in range(40):
+        master.step()
+    master.free()
+    assert sent.count("T1_turbine") == (10 if algorithm == "gauss-seidel" else 11)
+    assert sent.count("T1_controller") == 10

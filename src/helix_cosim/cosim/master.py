@@ -11,7 +11,11 @@ n mod k_u = 0, where it gets its inputs and makes one ``doStep(t_n, k_u H)``.
   parallel in principle, one macro step of delay on every connection.
 
 Values are exchanged in batches: one ``getReal`` per unit per step for all the outputs that are
-connected or recorded, one ``setReal`` per unit for all its connected inputs.
+connected or recorded, one ``setReal`` per unit and source unit for its connected inputs. A
+batch is sent only when its source has new outputs since the last send: FMI inputs keep their
+values until set again, and with rate multipliers most steps would otherwise resend the same
+values (a turbine got the flow's 3 x 512 point velocities every base step, the flow changes
+them every fourth).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ class _InputPlan:
     src: int  # index of the source unit
     src_pos: np.ndarray  # positions in the source unit's tracked-output array
     dst_vrs: list[int]
+    sent_version: int = -1  # the source's output version last sent (-1: never)
 
 
 class Master:
@@ -58,6 +63,8 @@ class Master:
         self.tracked_names = tracked
         self.tracked_vrs = [u.vrs(names) for u, names in zip(self.units, tracked, strict=False)]
         self.outputs = [np.zeros(len(n)) for n in tracked]
+        # incremented whenever a unit's outputs are read anew (see _set_inputs)
+        self.output_versions = [0] * len(self.units)
 
         plans: list[list[_InputPlan]] = [[] for _ in self.units]
         grouped: dict[tuple[int, int], tuple[list[int], list[int]]] = {}
@@ -78,9 +85,15 @@ class Master:
 
     # ------------------------------------------------------------------------------------
     def _set_inputs(self, i: int, outputs: list[np.ndarray]) -> None:
+        """Send unit i the inputs whose source has new outputs since the last send. (In the
+        Jacobi step ``outputs`` is the snapshot taken before any unit stepped, whose version
+        is the current one.)"""
         unit = self.units[i]
         for p in self.plans[i]:
-            unit.set_reals(p.dst_vrs, outputs[p.src][p.src_pos])
+            version = self.output_versions[p.src]
+            if p.sent_version != version:
+                unit.set_reals(p.dst_vrs, outputs[p.src][p.src_pos])
+                p.sent_version = version
 
     def _refresh(self, i: int) -> None:
         values = self.units[i].get_reals(self.tracked_vrs[i])
@@ -93,6 +106,7 @@ class Master:
                 f"{values[k]} (numerical blow-up); run stopped",
             )
         self.outputs[i] = values
+        self.output_versions[i] += 1
 
     def instantiate(self, stop_time: float) -> None:
         for u in self.units:
