@@ -47,7 +47,9 @@ def substeps_per_sample(sample_time: float, max_substep: float) -> int:
     return max(1, math.ceil(sample_time / max_substep - 1e-9))
 
 
-def actuator_interval_function(sample_time: float, n_sub: int) -> ca.Function:
+def actuator_interval_function(
+    sample_time: float, n_sub: int, clip_width: float = SMOOTH_CLIP_WIDTH
+) -> ca.Function:
     """One sample interval of the actuator with a fractionally delayed ZOH command.
 
     Inputs: ``x`` (2,) [position, rate]; ``u_prev``, ``u_now``: the two commands seen through
@@ -56,6 +58,8 @@ def actuator_interval_function(sample_time: float, n_sub: int) -> ca.Function:
     ``alpha * sample_time`` of the interval and ``u_now`` for the rest (alpha in [0, 1] is the
     fractional part of dead_time / sample_time); each piece is integrated with ``n_sub``
     sub-steps, so the delay is exact (as in the real model) and the function is smooth in alpha.
+
+    ``clip_width``: corner width of the smooth limits (:func:`smooth_clip`).
 
     Output: ``x_next`` (2,).
     """
@@ -70,8 +74,8 @@ def actuator_interval_function(sample_time: float, n_sub: int) -> ca.Function:
         h = duration / n_sub
         for _ in range(n_sub):
             acc = wn * wn * (u - theta) - 2.0 * zeta * wn * rate
-            acc = smooth_clip(acc, max_acc)
-            rate = smooth_clip(rate + h * acc, max_rate)
+            acc = smooth_clip(acc, max_acc, clip_width)
+            rate = smooth_clip(rate + h * acc, max_rate, clip_width)
             theta = theta + h * rate
     return ca.Function(
         "actuator_interval",
