@@ -106,3 +106,25 @@ def test_blow_up_leaves_readable_snapshot_file(tmp_path) -> None:
     assert out.returncode == 0, out.stderr
     assert int(out.stdout.strip()) == 3  # t = 0, 4, 8 s
     model.close()
+
+
+def test_time_means_and_variances_match_numpy(tmp_path) -> None:
+    """FlowOutput's running sums (operators.add_moments) against numpy mean and var."""
+    from helix_cosim.flow.grid import Grid
+    from helix_cosim.flow.output import FlowOutput, OutputSettings
+
+    grid = Grid(8, 6, 4, 20.0, 20.0, 20.0)
+    out = FlowOutput(grid, OutputSettings(directory=str(tmp_path)), 40.0, 60.0, {})
+    rng = np.random.default_rng(3)
+    samples = [rng.normal(8.0, 1.0, (3, *grid.shape)).astype(np.float32) for _ in range(5)]
+    for n, (uc, vc, wc) in enumerate(samples):
+        out.accumulate(float(n), uc, vc, wc)
+    means = out.means()
+    u, v, w = (np.stack([s[c].astype(np.float64) for s in samples]) for c in range(3))
+    assert means.attrs["samples"] == 5
+    assert np.allclose(means["u"], u.mean(0), rtol=1e-6)
+    assert np.allclose(means["uu"], u.var(0), rtol=1e-4, atol=1e-5)
+    assert np.allclose(means["vv"], v.var(0), rtol=1e-4, atol=1e-5)
+    assert np.allclose(means["ww"], w.var(0), rtol=1e-4, atol=1e-5)
+    assert np.allclose(means["uw"], (u * w).mean(0) - u.mean(0) * w.mean(0), atol=1e-4)
+    out.close()

@@ -96,3 +96,28 @@ def face_to_centre(u, v, w, uc, vc, wc):
                 uc[i, j, k] = 0.5 * (u[i, j, k] + u[ip, j, k])
                 vc[i, j, k] = 0.5 * (v[i, j, k] + v[i, jp, k])
                 wc[i, j, k] = 0.5 * (w[i, j, k] + w[i, j, k + 1])
+
+
+@nb.njit(parallel=True, **jit.EXACT)
+def add_moments(uc, vc, wc, su, sv, sw, suu, svv, sww, suw):
+    """Add one sample of the cell-centre velocities to the running sums of the time means:
+    s_u += u, s_v += v, s_w += w, s_uu += u u, s_vv += v v, s_ww += w w, s_uw += u w.
+
+    One pass and no temporaries (the numpy form made four full-size products every flow
+    step). Products in the field precision, sums in that of the sum arrays (float64), as
+    numpy's ``s += a * b`` does.
+    """
+    nx, ny, nz = uc.shape
+    for i in nb.prange(nx):
+        for j in range(ny):
+            for k in range(nz):
+                u = uc[i, j, k]
+                v = vc[i, j, k]
+                w = wc[i, j, k]
+                su[i, j, k] += u
+                sv[i, j, k] += v
+                sw[i, j, k] += w
+                suu[i, j, k] += u * u
+                svv[i, j, k] += v * v
+                sww[i, j, k] += w * w
+                suw[i, j, k] += u * w

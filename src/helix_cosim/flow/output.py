@@ -19,6 +19,7 @@ import h5netcdf
 import numpy as np
 import xarray as xr
 
+from . import operators
 from .grid import Grid
 
 
@@ -160,13 +161,9 @@ class FlowOutput:
             for key in ("u", "v", "w", "uu", "vv", "ww", "uw"):
                 self._sums[key] = np.zeros(self.grid.shape)
         s = self._sums
-        s["u"] += uc
-        s["v"] += vc
-        s["w"] += wc
-        s["uu"] += uc * uc
-        s["vv"] += vc * vc
-        s["ww"] += wc * wc
-        s["uw"] += uc * wc
+        operators.add_moments(
+            uc, vc, wc, s["u"], s["v"], s["w"], s["uu"], s["vv"], s["ww"], s["uw"]
+        )
         self._n_mean += 1
 
     def means(self) -> xr.Dataset | None:
