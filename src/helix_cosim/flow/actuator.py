@@ -64,30 +64,62 @@ def polar_points(
 
 def _weights_1d(
     pos: np.ndarray,
-    origin: float,
-    h: float,
-    n: int,
+    lattice: np.ndarray,
+    widths: np.ndarray,
     eps: float,
-    periodic: bool,
+    period: float | None,
     valid: tuple[int, int],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised 1-D Gaussian weights around each position.
+    """Normalised 1-D Gaussian weights around each position on a (possibly stretched) lattice.
 
-    Lattice points are at origin + i h. Returns start indices (np,) (may be negative or
-    >= n for periodic directions, wrapped by the kernels) and weights (np, m).
+    Args:
+        pos: (np,) positions [m].
+        lattice: (n,) coordinates of the lattice points [m] (increasing).
+        widths: (n,) control-volume widths of the lattice points [m]: the weight of point i
+            is exp(-(d/eps)^2) width_i, normalised to sum 1, i.e. the midpoint quadrature
+            of the continuous kernel, which a force density F w_i / width_i then conserves.
+        eps: kernel width [m].
+        period: domain length of a periodic direction [m], None if bounded.
+        valid: index range [lo, hi) of lattice points that carry the field (bounded
+            directions: the wall faces of w do not).
+
+    Returns:
+        start indices (np,) (may be negative or >= n for periodic directions, wrapped by the
+        kernels) and weights (np, m) over a window that covers KERNEL_CUTOFF eps each side.
     """
-    half = int(np.ceil(KERNEL_CUTOFF * eps / h))
+    n = lattice.size
+    reach = KERNEL_CUTOFF * eps
+    # nearest lattice point (periodic images included), then a window symmetric about it
+    # that reaches KERNEL_CUTOFF eps on both sides for every point
+    ext = np.concatenate([lattice - period, lattice, lattice + period]) if period else lattice
+    offset = n if period else 0
+    above = np.clip(np.searchsorted(ext, pos), 1, ext.size - 1)
+    nearer_below = (pos - ext[above - 1]) <= (ext[above] - pos)
+    centre = np.where(nearer_below, above - 1, above) - offset
+    lo = np.searchsorted(ext, pos - reach, side="left") - offset
+    hi = np.searchsorted(ext, pos + reach, side="right") - offset
+    half = int(max(np.max(centre - lo), np.max(hi - centre), 1))
     m = 2 * half + 1
-    centre = np.rint((pos - origin) / h).astype(np.int64)
+    if period is not None and m > n:
+        raise ValueError(f"kernel_width {eps} m too wide for a periodic direction of {n} cells")
     start = centre - half
     idx = start[:, None] + np.arange(m)[None, :]
-    d = origin + idx * h - pos[:, None]
-    wts = np.exp(-((d / eps) ** 2))
-    if not periodic:
-        lo, hi = valid
-        wts[(idx < lo) | (idx >= hi)] = 0.0
-    if periodic and m > n:
-        raise ValueError(f"kernel_width {eps} m too wide for a periodic direction of {n} cells")
+    if period is not None:
+        wrapped = idx % n
+        coord = lattice[wrapped] + period * np.floor_divide(idx, n)
+        width = widths[wrapped]
+    else:
+        inside = (idx >= 0) & (idx < n)
+        clipped = np.clip(idx, 0, n - 1)
+        coord = lattice[clipped]
+        width = np.where(inside, widths[clipped], 0.0)
+    d = coord - pos[:, None]
+    # every lattice point of the window counts (it reaches at least KERNEL_CUTOFF eps on
+    # both sides), so the truncation stays as small and as symmetric as the window allows
+    wts = np.exp(-((d / eps) ** 2)) * width
+    if period is None:
+        lo_v, hi_v = valid
+        wts[(idx < lo_v) | (idx >= hi_v)] = 0.0
     total = wts.sum(axis=1)
     if np.any(total <= 0.0):
         raise ValueError("an actuator point lies outside the grid (no kernel weight inside)")
@@ -175,18 +207,24 @@ class ActuatorDisk:
             raise ValueError(f"rotor of hub {self.hub} does not fit between ground and lid")
         eps = self.kernel_width
         self._kernels = []
-        # (x origin, y origin, z origin, z valid range, z size) per component u, v, w.
+        # lattice (coordinates, control-volume widths) per direction and component u, v, w
+        xf, xc, dxs = g.x_faces, g.x_centres, np.full(g.nx, g.dx)
+        yf, yc, dyc, dyv = g.y_faces, g.y_centres, g.dy_cells, g.dy_v
+        zf, zc, dzc, dzw = g.z_faces, g.z_centres, g.dz_cells, g.dz_w
         layout = (
-            (0.0, 0.5 * g.dy, 0.5 * g.dz, (0, g.nz), g.nz),
-            (0.5 * g.dx, 0.0, 0.5 * g.dz, (0, g.nz), g.nz),
-            (0.5 * g.dx, 0.5 * g.dy, 0.0, (1, g.nz), g.nz + 1),
+            ((xf, dxs), (yc, dyc), (zc, dzc), (0, g.nz)),
+            ((xc, dxs), (yf, dyv), (zc, dzc), (0, g.nz)),
+            ((xc, dxs), (yc, dyc), (zf, dzw), (1, g.nz)),
         )
-        for ox, oy, oz, zvalid, _ in layout:
-            ix0, wx = _weights_1d(x[:1], ox, g.dx, g.nx, eps, True, (0, g.nx))
+        self._inv_volumes = []
+        for (lx_, wx_), (ly_, wy_), (lz_, wz_), zvalid in layout:
+            ix0, wx = _weights_1d(x[:1], lx_, wx_, eps, g.lx, (0, g.nx))
             ix = (ix0[0] + np.arange(wx.shape[1])) % g.nx
-            jy0, wy = _weights_1d(y, oy, g.dy, g.ny, eps, True, (0, g.ny))
-            kz0, wz = _weights_1d(z, oz, g.dz, g.nz + 1, eps, False, zvalid)
+            jy0, wy = _weights_1d(y, ly_, wy_, eps, g.ly, (0, g.ny))
+            kz0, wz = _weights_1d(z, lz_, wz_, eps, None, zvalid)
             self._kernels.append(_ComponentKernel(ix, wx[0], jy0, wy, kz0, wz))
+            # 1 / (control volume) of the component's (y, z) lattice (x is uniform)
+            self._inv_volumes.append(1.0 / (g.dx * wy_[:, None] * wz_[None, :]))
         self._rotor_weights = self.radius / self.radius.sum()  # annulus area ~ r dr
         # rotor-plane area each point stands for: its annulus (2 pi r dr) over n_azimuthal
         dr = (tip_radius - root_radius) / n_radial
@@ -204,15 +242,15 @@ class ActuatorDisk:
     ) -> None:
         """Add point forces on the fluid [N] to the acceleration fields [m/s^2]."""
         g = self.grid
-        inv = 1.0 / (density * g.cell_volume)
-        for f, field, ker in zip(
-            (fx, fy, fz), (force_u, force_v, force_w), self._kernels, strict=True
-        ):
+        for f, field, ker, inv_vol in zip(
+            (fx, fy, fz), (force_u, force_v, force_w), self._kernels, self._inv_volumes,
+            strict=True,
+        ):  # fmt: skip
             plane = np.zeros((g.ny, field.shape[2]))
             _spread_plane(
                 np.ascontiguousarray(f, dtype=np.float64), ker.jy0, ker.wy, ker.kz0, ker.wz, plane
             )
-            plane *= inv
+            plane *= inv_vol / density
             for i, wxi in zip(ker.ix, ker.wx, strict=True):
                 field[i] += (wxi * plane).astype(field.dtype)
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .fringe import FringeSettings
-from .grid import Grid
+from .grid import Grid, WakeGridSpec
 from .output import OutputSettings
 from .sgs import SMAGORINSKY_CONSTANT
 from .solver import DTYPES, GROUND_KINDS
@@ -89,7 +89,9 @@ class FlowConfig:
     """Everything that defines a flow-model run.
 
     Attributes:
-        grid: the LES grid.
+        grid: the LES grid. ``from_dict`` takes either the uniform keys (nx, ny, nz, dx, dy,
+            dz) or a stretched wake grid (key ``cell``, grid.WakeGridSpec), whose core is
+            placed around the turbines.
         inflow: "uniform" (Case I, laminar) or "turbulent" (Case II: log law + Mann box).
         wind_speed: hub-height inflow speed [m/s].
         ti: turbulence intensity of the inflow target (turbulent only) [-].
@@ -117,6 +119,10 @@ class FlowConfig:
             u_*^2 / H that balances the mean wall stress of the inflow log profile, so the
             mean profile does not decay between fringe passes.
         mann_length_scale, mann_gamma, mann_box_cells: Mann box (turbulence_box.py).
+        mann_box_spacing: spacing of the Mann box [m] in x, y, z; None: the grid's cells
+            on a uniform grid, DEFAULT_INFLOW_SPACING on a stretched one (then the box is
+            interpolated to the cell centres: every grid of a convergence ladder sees the
+            same inflow realisation).
         cache_dir: Mann box cache folder; None: $HELIX_COSIM_CACHE or ~/.cache/helix-cosim.
         threads: numba threads of the kernels (default 1, see solver.SolverSettings.threads);
             fft_workers: scipy.fft threads.
@@ -146,6 +152,7 @@ class FlowConfig:
     mann_length_scale: float = DEFAULT_MANN_LENGTH
     mann_gamma: float = DEFAULT_MANN_GAMMA
     mann_box_cells: int = DEFAULT_BOX_CELLS
+    mann_box_spacing: float | None = None
     cache_dir: str | None = None
     threads: int = 1
     fft_workers: int = 1
@@ -171,8 +178,13 @@ class FlowConfig:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
         if int(self.mann_box_cells) < 16:
             raise ValueError(f"mann_box_cells must be >= 16, got {self.mann_box_cells}")
-        if not 0.0 < self.z0 < 0.5 * self.grid.dz:
-            raise ValueError(f"z0 must be below the first grid level dz/2, got {self.z0}")
+        first_level = 0.5 * float(self.grid.dz_cells[0])
+        if not 0.0 < self.z0 < first_level:
+            raise ValueError(
+                f"z0 must be below the first grid level dz/2 = {first_level} m, got {self.z0}"
+            )
+        if self.mann_box_spacing is not None and not self.mann_box_spacing > 0.0:
+            raise ValueError(f"mann_box_spacing must be > 0 m or None, got {self.mann_box_spacing}")
         if self.probes is not None:
             for p in self.probes:
                 if not 0 <= p.turbine < len(self.turbines):
@@ -211,13 +223,19 @@ class FlowConfig:
         """Build from a (possibly nested) dict; unknown keys raise ValueError."""
         _check_keys(data, cls, "flow config")
         kwargs = dict(data)
-        if "grid" in kwargs and isinstance(kwargs["grid"], dict):
-            kwargs["grid"] = Grid.from_dict(kwargs["grid"])
         if "turbines" in kwargs:
             kwargs["turbines"] = tuple(
                 t if isinstance(t, TurbineSpec) else TurbineSpec.from_dict(t)
                 for t in kwargs["turbines"]
             )
+        if "grid" in kwargs and isinstance(kwargs["grid"], dict):
+            if "cell" in kwargs["grid"]:
+                hub = float(kwargs.get("hub_height", cls.hub_height))
+                rotors = [(t.y, hub if t.z is None else t.z, t.tip_radius)
+                          for t in kwargs.get("turbines", ())]  # fmt: skip
+                kwargs["grid"] = WakeGridSpec.from_dict(kwargs["grid"]).build(rotors)
+            else:
+                kwargs["grid"] = Grid.from_dict(kwargs["grid"])
         if kwargs.get("probes") is not None:
             kwargs["probes"] = tuple(
                 p if isinstance(p, ProbeSpec) else ProbeSpec.from_dict(p) for p in kwargs["probes"]

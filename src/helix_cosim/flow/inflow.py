@@ -57,8 +57,16 @@ class TurbulentInflow:
         hub_height: [m].
         z0: roughness length of the mean profile [m].
         ti: target turbulence intensity sigma_u / U_hub of the fringe state [-].
-        box: (3, nxb, ny, nz) fluctuations with unit u standard deviation.
+        box: (3, nxb, nyb, nzb) fluctuations with unit u standard deviation, on a uniform
+            box lattice of spacing ``box_spacing`` (point (a, b, c) at ((a + 1/2) sx,
+            (b + 1/2) sy, (c + 1/2) sz)) that spans the domain's width and height.
         fringe_columns: x indices where the target is needed (the fringe).
+        box_spacing: (sx, sy, sz) [m]; None: the grid's (dx, dy, dz) (box on the LES cells).
+
+    On a grid whose cell centres are the box points the box is used as it is; otherwise
+    (stretched grid, other spacing) every component is interpolated linearly in y (periodic)
+    and z at the cell centres, once, at construction (the w faces take the value of the
+    cell above them, as on the box's own grid).
     """
 
     def __init__(
@@ -70,17 +78,24 @@ class TurbulentInflow:
         ti: float,
         box: np.ndarray,
         fringe_columns: np.ndarray,
+        box_spacing: tuple[float, float, float] | None = None,
     ) -> None:
         if not wind_speed > 0.0:
             raise ValueError(f"wind_speed must be > 0 m/s, got {wind_speed}")
         if not 0.0 <= ti < 0.5:
             raise ValueError(f"ti must be in [0, 0.5), got {ti}")
-        if not 0.0 < z0 < 0.5 * grid.dz:
-            raise ValueError(f"z0 must be in (0, dz/2 = {0.5 * grid.dz}) m, got {z0}")
-        if box.ndim != 4 or box.shape[0] != 3 or box.shape[2:] != (grid.ny, grid.nz):
+        first_level = 0.5 * float(grid.dz_cells[0])
+        if not 0.0 < z0 < first_level:
+            raise ValueError(f"z0 must be in (0, dz/2 = {first_level}) m, got {z0}")
+        if box.ndim != 4 or box.shape[0] != 3:
+            raise ValueError(f"turbulence box must have shape (3, nxb, nyb, nzb), got {box.shape}")
+        sx, sy, sz = box_spacing if box_spacing is not None else (grid.dx, grid.dy, grid.dz)
+        if box_spacing is None and box.shape[2:] != (grid.ny, grid.nz):
             raise ValueError(
                 f"turbulence box must have shape (3, nxb, {grid.ny}, {grid.nz}), got {box.shape}"
             )
+        self.box_dx = float(sx)
+        box = resample_box(box, sy, sz, grid)
         self.grid = grid
         self.wind_speed = float(wind_speed)
         self.hub_height = float(hub_height)
@@ -101,7 +116,7 @@ class TurbulentInflow:
     def _box_plane(self, component: int, xi: float) -> np.ndarray:
         """Box plane (ny, nz) at box coordinate xi [m], linear in x, periodic."""
         nxb = self.box.shape[1]
-        s = (xi / self.grid.dx) % nxb
+        s = (xi / self.box_dx) % nxb
         i0 = int(np.floor(s))
         f = s - i0
         i1 = (i0 + 1) % nxb
@@ -129,3 +144,42 @@ class TurbulentInflow:
     def fill_target(self, time: float, tu: np.ndarray, tv: np.ndarray, tw: np.ndarray) -> None:
         """Fringe target at ``time`` [s], written at the fringe columns only."""
         self._fill_columns(time, self.columns, tu, tv, tw)
+
+
+def _linear_weights(
+    points: np.ndarray, spacing: float, n: int, periodic: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower index, upper index and weight of the upper one, for linear interpolation of a
+    lattice (c + 1/2) spacing, c = 0..n-1, at ``points`` [m]."""
+    s = np.asarray(points, dtype=np.float64) / spacing - 0.5
+    if periodic:
+        lo = np.floor(s).astype(np.int64)
+        frac = s - lo
+        return lo % n, (lo + 1) % n, frac
+    s = np.clip(s, 0.0, n - 1.0)
+    lo = np.minimum(np.floor(s).astype(np.int64), n - 2)
+    return lo, lo + 1, s - lo
+
+
+def resample_box(box: np.ndarray, spacing_y: float, spacing_z: float, grid: Grid) -> np.ndarray:
+    """The box (3, nxb, nyb, nzb) at the grid's cell centres in y and z, (3, nxb, ny, nz).
+
+    Returns ``box`` itself when its points are the cell centres (same count and spacing).
+    Linear interpolation, periodic in y, clamped at the lowest/highest box point in z.
+    """
+    nyb, nzb = box.shape[2], box.shape[3]
+    yc, zc = grid.y_centres, grid.z_centres
+    same_y = nyb == grid.ny and np.allclose(yc, (np.arange(nyb) + 0.5) * spacing_y)
+    same_z = nzb == grid.nz and np.allclose(zc, (np.arange(nzb) + 0.5) * spacing_z)
+    if same_y and same_z:
+        return box
+    if abs(nyb * spacing_y - grid.ly) > 1e-6 * grid.ly:
+        raise ValueError(
+            f"turbulence box width {nyb * spacing_y} m differs from the domain width {grid.ly} m"
+        )
+    j0, j1, fy = _linear_weights(yc, spacing_y, nyb, periodic=True)
+    k0, k1, fz = _linear_weights(zc, spacing_z, nzb, periodic=False)
+    fy = fy.astype(box.dtype)[None, None, :, None]
+    fz = fz.astype(box.dtype)[None, None, None, :]
+    along_y = (1 - fy) * box[:, :, j0, :] + fy * box[:, :, j1, :]
+    return np.ascontiguousarray((1 - fz) * along_y[..., k0] + fz * along_y[..., k1])

@@ -34,6 +34,25 @@ from .wall import friction_velocity
 __all__ = ["FlowBlowUpError", "FlowConfig", "FlowModel", "ProbeSpec", "TurbineSpec"]
 
 
+#: Spacing of the Mann box on a stretched grid [m]: the default uniform grid's cells, so the
+#: inflow realisation of a seed is the same on every grid of a convergence ladder (what
+#: differs between the levels is then the resolution of the rotor and wake only).
+DEFAULT_INFLOW_SPACING = 20.0
+
+
+def inflow_box_spec(cfg: FlowConfig) -> MannBoxSpec:
+    """The Mann box of a turbulent config: on the LES cells of a uniform grid (unless
+    ``mann_box_spacing`` is set), else on a uniform box lattice spanning the domain."""
+    g = cfg.grid
+    common = {"length_scale": cfg.mann_length_scale, "gamma": cfg.mann_gamma,
+              "seed": int(cfg.seed), "nx": int(cfg.mann_box_cells)}  # fmt: skip
+    if cfg.mann_box_spacing is None and g.uniform:
+        return MannBoxSpec(ny=g.ny, nz=g.nz, dx=g.dx, dy=g.dy, dz=g.dz, **common)
+    s = float(cfg.mann_box_spacing or DEFAULT_INFLOW_SPACING)
+    ny, nz = max(4, round(g.ly / s)), max(4, round(g.lz / s))
+    return MannBoxSpec(ny=ny, nz=nz, dx=s, dy=g.ly / ny, dz=g.lz / nz, **common)
+
+
 class FlowModel:
     """Compact LES around N actuator-disk rotors.
 
@@ -81,13 +100,11 @@ class FlowModel:
         if cfg.inflow == "uniform":
             inflow = UniformInflow(g, cfg.wind_speed)
         else:
-            spec = MannBoxSpec(
-                nx=int(cfg.mann_box_cells), ny=g.ny, nz=g.nz, dx=g.dx, dy=g.dy, dz=g.dz,
-                length_scale=cfg.mann_length_scale, gamma=cfg.mann_gamma, seed=int(cfg.seed),
-            )  # fmt: skip
+            spec = inflow_box_spec(cfg)
             box, self.turbulence_box_path = load_or_generate(spec, cfg.cache_dir)
             inflow = TurbulentInflow(
-                g, cfg.wind_speed, cfg.hub_height, cfg.z0, cfg.ti, box, columns
+                g, cfg.wind_speed, cfg.hub_height, cfg.z0, cfg.ti, box, columns,
+                box_spacing=(spec.dx, spec.dy, spec.dz),
             )
         inflow.initial_field(solver.u, solver.v, solver.w)
         solver.w[:, :, 0] = 0.0

@@ -16,49 +16,58 @@ from . import jit
 
 
 @nb.njit(parallel=True, **jit.EXACT)
-def divergence(u, v, w, dx, dy, dz, out):
-    """Cell-centre divergence of (u, v, w) [1/s] into ``out`` (nx, ny, nz)."""
-    idx, idy, idz = 1.0 / dx, 1.0 / dy, 1.0 / dz
+def divergence(u, v, w, idx, idyc, idzc, out):
+    """Cell-centre divergence of (u, v, w) [1/s] into ``out`` (nx, ny, nz).
+
+    ``idx`` = 1/dx, ``idyc`` (ny,), ``idzc`` (nz,) the inverse cell widths (GridMetrics): the
+    finite-volume divergence (net face flux over the cell volume) of a stretched grid.
+    """
     nx, ny, nz = out.shape
     for i in nb.prange(nx):
         ip = i + 1 if i < nx - 1 else 0
         for j in range(ny):
             jp = j + 1 if j < ny - 1 else 0
+            iy = idyc[j]
             for k in range(nz):
                 out[i, j, k] = (
                     (u[ip, j, k] - u[i, j, k]) * idx
-                    + (v[i, jp, k] - v[i, j, k]) * idy
-                    + (w[i, j, k + 1] - w[i, j, k]) * idz
+                    + (v[i, jp, k] - v[i, j, k]) * iy
+                    + (w[i, j, k + 1] - w[i, j, k]) * idzc[k]
                 )
 
 
 @nb.njit(parallel=True, **jit.EXACT)
-def subtract_gradient(u, v, w, phi, dx, dy, dz):
-    """u -= d(phi)/dx etc. on the faces; w at the walls (k = 0, nz) is left untouched."""
-    idx, idy, idz = 1.0 / dx, 1.0 / dy, 1.0 / dz
+def subtract_gradient(u, v, w, phi, idx, idyv, idzw):
+    """u -= d(phi)/dx etc. on the faces; w at the walls (k = 0, nz) is left untouched.
+
+    The gradient divides by the distance of the two centres around each face (``idyv``,
+    ``idzw`` of GridMetrics), so it is minus the adjoint of ``divergence`` in the
+    volume-weighted inner product and D G is the symmetric 7-point Laplacian the pressure
+    solver inverts.
+    """
     nx, ny, nz = phi.shape
     for i in nb.prange(nx):
         im = i - 1 if i > 0 else nx - 1
         for j in range(ny):
             jm = j - 1 if j > 0 else ny - 1
+            iy = idyv[j]
             for k in range(nz):
                 u[i, j, k] -= (phi[i, j, k] - phi[im, j, k]) * idx
-                v[i, j, k] -= (phi[i, j, k] - phi[i, jm, k]) * idy
+                v[i, j, k] -= (phi[i, j, k] - phi[i, jm, k]) * iy
                 if k > 0:
-                    w[i, j, k] -= (phi[i, j, k] - phi[i, j, k - 1]) * idz
+                    w[i, j, k] -= (phi[i, j, k] - phi[i, j, k - 1]) * idzw[k]
 
 
 @nb.njit(parallel=True, **jit.EXACT)
-def cfl_rows(u, v, w, dt, dx, dy, dz, row_max, row_arg, row_bad):
+def cfl_rows(u, v, w, dt, idx, idyc, idzc, row_max, row_arg, row_bad):
     """Per x-index: largest CFL number and where; first cell with a non-finite value.
 
-    CFL per cell = dt (|u|/dx + |v|/dy + max(|w_bottom|, |w_top|)/dz) from the cell's
+    CFL per cell = dt (|u|/dx + |v|/dy_j + max(|w_bottom|, |w_top|)/dz_k) from the cell's
     low u, v faces and both w faces (conservative for the explicit central scheme).
     ``row_arg`` holds the flat index j * nz + k of the maximum, ``row_bad`` that of the
     first cell where u, v or one of its w faces is NaN/inf (else -1); one comparison per
     cell finds it because NaN and inf propagate through the sum.
     """
-    idx, idy, idz = 1.0 / dx, 1.0 / dy, 1.0 / dz
     nx, ny, nz = u.shape
     big = np.inf
     for i in nb.prange(nx):
@@ -75,7 +84,7 @@ def cfl_rows(u, v, w, dt, dx, dy, dz, row_max, row_arg, row_bad):
                     if bad < 0:
                         bad = j * nz + k
                     continue
-                c = dt * (au * idx + av * idy + max(wb, wt) * idz)
+                c = dt * (au * idx + av * idyc[j] + max(wb, wt) * idzc[k])
                 if c > best:
                     best = c
                     arg = j * nz + k

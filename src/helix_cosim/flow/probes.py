@@ -62,6 +62,8 @@ class ProbeSampler:
             raise ValueError(f"probe names must be unique, got {names}")
         g = grid
         self._yc, self._zc = g.y_centres, g.z_centres
+        #: cell areas in the cross-plane (ny, nz) [m^2]: the centroid is an area integral
+        self._area = g.dy_cells[:, None] * g.dz_cells[None, :]
         self._uref = np.asarray(reference_profile(self._zc), dtype=np.float64)
         dr = 1.0 / _DISK_NR
         rr = (np.arange(_DISK_NR) + 0.5) * dr
@@ -87,14 +89,18 @@ class ProbeSampler:
             self._setup.append((i0 % g.nx, (i0 + 1) % g.nx, frac, ys, zs, dy, jmask, kmask))
 
     def _bilinear(self, plane: np.ndarray, ys: np.ndarray, zs: np.ndarray) -> np.ndarray:
+        """Bilinear interpolation of a cell-centre plane (ny, nz) at (ys, zs) [m] (periodic
+        in y, clamped to the first/last centre in z)."""
         g = self.grid
-        sy = (ys / g.dy - 0.5) % g.ny
-        j0 = np.floor(sy).astype(np.int64)
-        fy = sy - j0
-        j1 = (j0 + 1) % g.ny
-        sz = zs / g.dz - 0.5
-        k0 = np.clip(np.floor(sz).astype(np.int64), 0, g.nz - 2)
-        fz = sz - k0
+        yc, zc = self._yc, self._zc
+        ext = np.concatenate([[yc[-1] - g.ly], yc, [yc[0] + g.ly]])
+        yy = np.mod(ys, g.ly)
+        s = np.clip(np.searchsorted(ext, yy, side="right") - 1, 0, ext.size - 2)
+        fy = (yy - ext[s]) / (ext[s + 1] - ext[s])
+        j0 = (s - 1) % g.ny
+        j1 = s % g.ny
+        k0 = np.clip(np.searchsorted(zc, zs, side="right") - 1, 0, g.nz - 2)
+        fz = np.clip((zs - zc[k0]) / (zc[k0 + 1] - zc[k0]), 0.0, 1.0)
         return (
             (1 - fy) * (1 - fz) * plane[j0, k0]
             + fy * (1 - fz) * plane[j1, k0]
@@ -115,6 +121,7 @@ class ProbeSampler:
             out[f"{p.name}_u3_disk"] = float(np.dot(self._w, samples**3))
             window = plane[np.ix_(jmask, kmask)]
             deficit = np.maximum(self._uref[kmask][None, :] - window, 0.0)
+            deficit = deficit * self._area[np.ix_(jmask, kmask)]
             total = deficit.sum()
             if total > 0.0:
                 out[f"{p.name}_wake_y"] = float(p.y + np.sum(dy[jmask][:, None] * deficit) / total)

@@ -127,13 +127,20 @@ class LesSolver:
         self._target_update: TargetUpdate | None = None
         z0 = s.z0 if s.ground == "wall" else None
         self.length = mixing_length(
-            grid.z_centres, grid.filter_width, s.smagorinsky_constant, z0
+            grid.z_centres, grid.filter_widths, s.smagorinsky_constant, z0
         ).astype(self.dtype)
-        # Stencil constants in the field precision (see momentum.momentum_rhs).
+        # Stencil constants and grid metrics in the field precision (momentum.momentum_rhs).
         typed = self.dtype.type
-        self._coef = tuple(
-            typed(c) for c in (1.0 / grid.dx, 1.0 / grid.dy, 1.0 / grid.dz, 0.5, 0.25, 2.0)
-        )
+        self._coef = tuple(typed(c) for c in (0.5, 0.25, 2.0))
+        self.metrics = grid.metrics(self.dtype)
+        mt = self.metrics
+        self._m = (mt.idx, mt.idyc, mt.idzc, mt.idyv, mt.idzw, mt.wym, mt.wyp, mt.wzm, mt.wzp)
+        # the exact-arithmetic kernels (projection, CFL) take float64 metrics
+        self._m64 = grid.metrics(np.float64)
+        #: face volumes of u, v, w [m^3] for the kinetic energy (ny, nz) / (ny, nz + 1)
+        self._vol_u = grid.dx * grid.dy_cells[:, None] * grid.dz_cells[None, :]
+        self._vol_v = grid.dx * grid.dy_v[:, None] * grid.dz_cells[None, :]
+        self._vol_w = grid.dx * grid.dy_cells[:, None] * grid.dz_w[None, :]
         self._nu_molecular = typed(s.nu_molecular)
         self._threads = min(int(s.threads), numba.config.NUMBA_NUM_THREADS)
         self.poisson = PoissonSolver(grid, self.dtype, workers=s.fft_workers)
@@ -153,16 +160,16 @@ class LesSolver:
     def project(self) -> None:
         """Make (u, v, w) discretely divergence free (in place)."""
         numba.set_num_threads(self._threads)
-        g = self.grid
-        operators.divergence(self.u, self.v, self.w, g.dx, g.dy, g.dz, self._div)
+        m = self._m64
+        operators.divergence(self.u, self.v, self.w, m.idx, m.idyc, m.idzc, self._div)
         self.poisson.solve(self._div, out=self._phi)
-        operators.subtract_gradient(self.u, self.v, self.w, self._phi, g.dx, g.dy, g.dz)
+        operators.subtract_gradient(self.u, self.v, self.w, self._phi, m.idx, m.idyv, m.idzw)
 
     def divergence(self) -> np.ndarray:
         """Cell-centre divergence of the current field [1/s] (a new array)."""
-        g = self.grid
-        out = np.zeros(g.shape, self.dtype)
-        operators.divergence(self.u, self.v, self.w, g.dx, g.dy, g.dz, out)
+        m = self._m64
+        out = np.zeros(self.grid.shape, self.dtype)
+        operators.divergence(self.u, self.v, self.w, m.idx, m.idyc, m.idzc, out)
         return out
 
     def compute_rhs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,15 +177,14 @@ class LesSolver:
         numba.set_num_threads(self._threads)
         g, s = self.grid, self.settings
         if s.ground == "wall":
-            wall_stress(
-                self.u, self.v, 0.5 * g.dz, s.z0, self.tau_x, self.tau_y, self._dudz, self._dvdz
-            )
+            z1 = 0.5 * float(g.dz_cells[0])
+            wall_stress(self.u, self.v, z1, s.z0, self.tau_x, self.tau_y, self._dudz, self._dvdz)
         eddy_viscosity(
             self.u, self.v, self.w, self._dudz, self._dvdz, self.length, self._nu_molecular,
-            self._coef, self.nu,
+            self._coef, self._m, self.nu,
         )  # fmt: skip
         momentum_rhs(
-            self.u, self.v, self.w, self.nu, self.tau_x, self.tau_y, self._coef,
+            self.u, self.v, self.w, self.nu, self.tau_x, self.tau_y, self._coef, self._m,
             self._ru, self._rv, self._rw,
         )  # fmt: skip
         return self._ru, self._rv, self._rw
@@ -186,9 +192,11 @@ class LesSolver:
     # ----------------------------------------------------------------- check
     def check(self, dt: float) -> float:
         """Largest CFL number for ``dt``; raises FlowBlowUpError on NaN/inf or CFL > limit."""
-        g = self.grid
+        g, m = self.grid, self._m64
         row_max, row_arg, row_bad = self._rows
-        operators.cfl_rows(self.u, self.v, self.w, dt, g.dx, g.dy, g.dz, row_max, row_arg, row_bad)
+        operators.cfl_rows(
+            self.u, self.v, self.w, dt, m.idx, m.idyc, m.idzc, row_max, row_arg, row_bad
+        )
         bad_rows = np.flatnonzero(row_bad >= 0)
         if bad_rows.size:
             i = int(bad_rows[0])
@@ -208,10 +216,10 @@ class LesSolver:
 
     def _position(self, where: str, i: int, j: int, k: int) -> tuple[float, float, float]:
         g = self.grid
-        x = i * g.dx if where == "u" else (i + 0.5) * g.dx
-        y = j * g.dy if where == "v" else (j + 0.5) * g.dy
-        z = k * g.dz if where == "w" else (k + 0.5) * g.dz
-        return (x, y, z)
+        x = g.x_faces[i] if where == "u" else g.x_centres[i]
+        y = g.y_faces[j] if where == "v" else g.y_centres[j]
+        z = g.z_faces[k] if where == "w" else g.z_centres[k]
+        return (float(x), float(y), float(z))
 
     # ------------------------------------------------------------------ step
     def advance(self, dt: float) -> float:
@@ -238,11 +246,12 @@ class LesSolver:
         return cfl
 
     def kinetic_energy(self) -> float:
-        """Domain-integrated kinetic energy per unit density, 0.5 sum(u_i^2) dV [m^5/s^2]."""
-        g = self.grid
+        """Domain-integrated kinetic energy per unit density, 0.5 sum(Omega u_i^2) [m^5/s^2],
+        each velocity weighted with the volume of its own control volume (the energy the
+        advection scheme conserves on a stretched grid)."""
         e = (
-            np.sum(self.u.astype(np.float64) ** 2)
-            + np.sum(self.v.astype(np.float64) ** 2)
-            + np.sum(self.w.astype(np.float64) ** 2)
+            np.sum(self._vol_u[None] * self.u.astype(np.float64) ** 2)
+            + np.sum(self._vol_v[None] * self.v.astype(np.float64) ** 2)
+            + np.sum(self._vol_w[None, :, 1:-1] * self.w[:, :, 1:-1].astype(np.float64) ** 2)
         )
-        return 0.5 * float(e) * g.cell_volume
+        return 0.5 * float(e)

@@ -16,7 +16,12 @@ import os
 from typing import ClassVar
 
 from helix_cosim.flow.config import FlowConfig
-from helix_cosim.flow.grid import Grid
+from helix_cosim.flow.grid import (
+    DEFAULT_CORE_MARGIN,
+    DEFAULT_STRETCH_RATIO,
+    MAX_STRETCH_RATIO,
+    Grid,
+)
 from helix_cosim.flow.model import FlowModel
 from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
 from helix_cosim.fmi.points import (
@@ -72,6 +77,16 @@ class FlowFmuBase(HelixFmuBase):
             v("dx", "parameter", "m", "cell size along x", _G.dx),
             v("dy", "parameter", "m", "cell size along y", _G.dy),
             v("dz", "parameter", "m", "cell size along z", _G.dz),
+            v("wake_cell", "parameter", "m", "cell size of the stretched wake grid's core "
+              "and of x (0: the uniform grid nx..dz)", 0.0),
+            v("domain_length", "parameter", "m", "domain length of the wake grid (x)", _G.lx),
+            v("domain_width", "parameter", "m", "domain width of the wake grid (y)", _G.ly),
+            v("domain_height", "parameter", "m", "domain height of the wake grid (z)", _G.lz),
+            v("core_margin", "parameter", "m", "wake grid: uniform core reaches this far "
+              "beyond the rotor radius in y and z", DEFAULT_CORE_MARGIN),
+            v("stretch_ratio", "parameter", "1", "wake grid: growth of the cells outside the "
+              f"core (at most {MAX_STRETCH_RATIO})", DEFAULT_STRETCH_RATIO),
+            v("max_cell", "parameter", "m", "wake grid: largest cell outside the core", 20.0),
             v("inflow_kind", "parameter", "1", "0 = uniform laminar (Case I), 1 = turbulent "
               "neutral boundary layer (Case II)", 0.0),
             v("wind_speed", "parameter", "m/s", "hub-height inflow wind speed", 9.0),
@@ -122,10 +137,17 @@ class FlowFmuBase(HelixFmuBase):
         if prec not in PRECISIONS:
             raise ValueError(f"precision = {val('precision')}: allowed 0 (float32), 1 (float64)")
         out = str(val("output_dir")) or os.environ.get(FLOW_OUTPUT_ENV, "")
+        if val("wake_cell") > 0.0:
+            grid = {"cell": val("wake_cell"), "lx": val("domain_length"),
+                    "ly": val("domain_width"), "lz": val("domain_height"),
+                    "margin": val("core_margin"), "stretch_ratio": val("stretch_ratio"),
+                    "max_cell": val("max_cell")}  # fmt: skip
+        else:
+            grid = {"nx": int(round(val("nx"))), "ny": int(round(val("ny"))),
+                    "nz": int(round(val("nz"))), "dx": val("dx"), "dy": val("dy"),
+                    "dz": val("dz")}  # fmt: skip
         return FlowConfig.from_dict({
-            "grid": {"nx": int(round(val("nx"))), "ny": int(round(val("ny"))),
-                     "nz": int(round(val("nz"))), "dx": val("dx"), "dy": val("dy"),
-                     "dz": val("dz")},
+            "grid": grid,
             "inflow": INFLOW_KINDS[kind], "wind_speed": val("wind_speed"), "ti": val("ti"),
             "z0": val("z0"), "seed": int(round(val("seed"))), "hub_height": val("hub_height"),
             "dt": val("les_dt"),

@@ -62,6 +62,46 @@ RESOLUTIONS: dict[str, dict[str, float]] = {
     "coarse": {"nx": 80, "ny": 30, "nz": 20, "dx": 40.0, "dy": 40.0, "dz": 40.0},
     "tiny": {"nx": 40, "ny": 16, "nz": 12, "dx": 60.0, "dy": 60.0, "dz": 60.0},
 }
+
+#: the convergence ladder (docs/convergence.md): stretched wake grids (flow.grid.WakeGridSpec)
+#: on the default domain, the rotor/wake cell and the projection width refined together at
+#: kernel = KERNEL_CELLS_LADDER cells; the LES step keeps the default's CFL (dt = 0.04 s/m x
+#: cell, split from the 0.8 s exchange). Key: "wake<cell>".
+KERNEL_CELLS_LADDER = 1.5
+LADDER_CELLS = (20.0, 16.0, 12.5, 10.0, 8.0)
+
+
+def ladder_resolution(cell: float, kernel_cells: float = KERNEL_CELLS_LADDER) -> dict[str, float]:
+    """Flow parameters of a ladder level: wake cell [m], kernel width [m], LES dt [s]."""
+    return {"wake_cell": cell, "kernel_width": kernel_cells * cell, "les_dt": 0.04 * cell}
+
+
+RESOLUTIONS.update({f"wake{c:g}": ladder_resolution(c) for c in LADDER_CELLS})
+#: Default domain width of a stretched grid [m] (flow.grid.WakeGridSpec.ly)
+WAKE_DOMAIN_WIDTH = 1200.0
+
+
+def domain_width(grid: dict[str, float]) -> float:
+    """Width of the domain [m] of a RESOLUTIONS entry (turbines sit at its centre)."""
+    if "ny" in grid:
+        return float(grid["ny"] * grid["dy"])
+    return float(grid.get("domain_width", WAKE_DOMAIN_WIDTH))
+
+
+def describe_resolution(grid: dict[str, float]) -> str:
+    """One line of text for a RESOLUTIONS entry (cells, spacing, domain)."""
+    if "ny" in grid:
+        return (
+            f"{grid['nx']:.0f} x {grid['ny']:.0f} x {grid['nz']:.0f} cells of {grid['dx']:g} x "
+            f"{grid['dy']:g} x {grid['dz']:g} m ({grid['nx'] * grid['dx'] / 1000:g} x "
+            f"{grid['ny'] * grid['dy'] / 1000:g} x {grid['nz'] * grid['dz'] / 1000:g} km)"
+        )
+    kernel = grid.get("kernel_width")
+    return (
+        f"stretched wake grid: {grid['wake_cell']:g} m cells in x and in the rotor/wake core "
+        f"(flow.grid.WakeGridSpec), kernel width {kernel:g} m, LES step "
+        f"{grid.get('les_dt', 0.8):g} s"
+    )
 #: flow sets: Case II (turbulent, all performance numbers), Case I (uniform, mechanism)
 FLOW_SETS = ("caseII", "caseI")
 LAYOUTS = {"1T": 1, "2T": 2}
@@ -222,7 +262,7 @@ class RunSpec:
         """The scenario (schema of ``scenario_from_dict``) of this run."""
         s = self.settings
         grid = dict(RESOLUTIONS[s.resolution])
-        ly = grid["ny"] * grid["dy"]
+        ly = domain_width(grid)
         strategy, params = CONTROL_CASES[self.case]
         ctrl = dict(params)
         if strategy in DYNAMIC_STRATEGIES:

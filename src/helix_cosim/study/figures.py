@@ -23,6 +23,7 @@ from helix_cosim.study.cases import (  # noqa: E402
     FIRST_ROTOR_X_D,
     HUB_HEIGHT,
     ROTOR_DIAMETER,
+    domain_width,
     excitation_period,
 )
 from helix_cosim.study.data import StudyRun, case_runs, select  # noqa: E402
@@ -47,7 +48,7 @@ def _colour(case: str) -> str:
 
 def _hub_y(run: StudyRun) -> float:
     grid = run.identity["grid"]
-    return 0.5 * grid["ny"] * grid["dy"]
+    return 0.5 * domain_width(grid)
 
 
 def _rotor_circle(ax: plt.Axes, y0: float, z0: float, r: float = 0.5 * ROTOR_DIAMETER) -> None:

@@ -19,6 +19,8 @@ from helix_cosim.study.cases import (
     DYNAMIC_CASES,
     RESOLUTIONS,
     StudySettings,
+    describe_resolution,
+    domain_width,
     excitation_period,
 )
 from helix_cosim.study.data import StudyRun, case_runs, load_runs, select
@@ -270,7 +272,7 @@ def wake_rotation(runs: list[StudyRun]) -> list[str]:
     fe = 1.0 / excitation_period(BASELINE_STROUHAL)
     for run in select(runs, flow_set="caseI"):
         t = run.ds["time"].values[run.window]
-        hub_y = 0.5 * run.identity["grid"]["ny"] * run.identity["grid"]["dy"]
+        hub_y = 0.5 * domain_width(run.identity["grid"])
         rate = wake_rotation_rate(
             t, run.series("flow.probe_3D_wake_y"), run.series("flow.probe_3D_wake_z"), hub_y, 119.0
         )
@@ -363,10 +365,7 @@ def _settings_section(settings: StudySettings, note: str) -> list[str]:
     g = RESOLUTIONS[settings.resolution]
     period = excitation_period(BASELINE_STROUHAL)
     return [
-        f"- Resolution `{settings.resolution}`: {g['nx']:.0f} x {g['ny']:.0f} x {g['nz']:.0f} "
-        f"cells of {g['dx']:g} x {g['dy']:g} x {g['dz']:g} m "
-        f"({g['nx'] * g['dx'] / 1000:g} x {g['ny'] * g['dy'] / 1000:g} x "
-        f"{g['nz'] * g['dz'] / 1000:g} km).",
+        f"- Resolution `{settings.resolution}`: {describe_resolution(g)}.",
         f"- Case II (turbulent, 9 m/s, TI 5 % target, Mann box through the fringe, seeds "
         f"{', '.join(map(str, settings.seeds))}; every case of a seed sees the same inflow): "
         f"spin-up {settings.spin_up:g} s excluded, then {settings.averaging:g} s averaged = "
