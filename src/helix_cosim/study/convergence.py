@@ -17,17 +17,31 @@ regenerated from them alone.
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+
+from helix_cosim.flow.actuator import DEFAULT_KERNEL_WIDTH_CELLS
+from helix_cosim.flow.grid import Grid, WakeGridSpec
 from helix_cosim.study.cases import (
+    BASELINE_CASE,
     BASELINE_STROUHAL,
+    FIRST_ROTOR_X_D,
+    KERNEL_CELLS_LADDER,
     RESOLUTIONS,
+    ROTOR_DIAMETER,
+    WIND_SPEED,
     RunSpec,
     StudySettings,
     excitation_period,
 )
+from helix_cosim.study.compact import CompactRun, write_compact
+from helix_cosim.study.metrics import disk_energy_flux, relative_change
 
 #: ladder levels, coarse to fine: (level name = resolution key); "default" is the reference
 LEVELS: tuple[str, ...] = ("default", "wake20", "wake16", "wake12.5", "wake10")
@@ -98,3 +112,425 @@ def ladder_runs(
 def results_root(root: Path, level: str) -> Path:
     """The study folder of one level inside the ladder's results folder."""
     return Path(root) / level
+
+
+# ------------------------------------------------------------------ compact records
+
+#: DTU 10 MW rotor of the flow FMU's actuator grid (y of the hub, hub height, tip radius [m])
+_ROTOR_Y, _HUB_Z, _TIP_RADIUS = 600.0, 119.0, 89.15
+#: air density of the flow unit [kg/m^3] (disk energy fluxes)
+AIR_DENSITY = 1.225
+
+
+def level_grid(level: str) -> Grid:
+    """The LES grid of a ladder level (as the flow FMU builds it for one rotor)."""
+    g = RESOLUTIONS[level]
+    if "wake_cell" in g:
+        spec = WakeGridSpec(cell=float(g["wake_cell"]))
+        return spec.build([(_ROTOR_Y, _HUB_Z, _TIP_RADIUS)])
+    return Grid(int(g["nx"]), int(g["ny"]), int(g["nz"]), g["dx"], g["dy"], g["dz"])
+
+
+def level_kernel(level: str) -> float:
+    """Projection width of a level [m] (the flow default, 2 cells, where not given)."""
+    g = RESOLUTIONS[level]
+    if "kernel_width" in g:
+        return float(g["kernel_width"])
+    return DEFAULT_KERNEL_WIDTH_CELLS * max(g["dx"], g["dy"], g["dz"])
+
+
+def level_cell(level: str) -> float:
+    """Cell size in the rotor/wake region of a level [m]."""
+    g = RESOLUTIONS[level]
+    return float(g.get("wake_cell", g.get("dx", float("nan"))))
+
+
+def collect(root: Path, records: Path, levels: tuple[str, ...] = LEVELS,
+            log: Callable[[str], None] = print) -> list[Path]:  # fmt: skip
+    """Write the compact record of every completed ladder run below ``root`` that has none
+    (or an outdated one) in ``records/<level>/``; returns the records written."""
+    written = []
+    for level in levels:
+        runs_dir = results_root(root, level) / "runs"
+        if not runs_dir.is_dir():
+            continue
+        grid = level_grid(level)
+        extra = {
+            "level": level, "wake_cell_m": level_cell(level), "kernel_m": level_kernel(level),
+            "cells": grid.n_cells, "grid_shape": list(grid.shape),
+            "x_rotor": FIRST_ROTOR_X_D * ROTOR_DIAMETER, "diameter": ROTOR_DIAMETER,
+        }  # fmt: skip
+        for folder in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+            try:
+                case = json.loads((folder / "case.json").read_text())
+                if case.get("status") != "completed":
+                    continue
+            except (OSError, ValueError):
+                continue
+            target = Path(records) / level / f"{folder.name}.json"
+            if target.is_file() and json.loads(target.read_text()).get("hash") == case["hash"]:
+                continue
+            written.append(write_compact(folder, Path(records) / level, extra))
+            log(f"convergence: record {level}/{folder.name}")
+    return written
+
+
+def done_keys(records: Path) -> set[str]:
+    """``level/run_id`` of every record below ``records`` (the runs a resume skips)."""
+    return {f"{p.parent.name}/{p.stem}" for p in Path(records).glob("*/*.json")}
+
+
+# ------------------------------------------------------------------ ladder table
+
+LADDER_COLUMNS = (
+    "level", "wake_cell_m", "kernel_m", "flow", "case", "seed", "power_T1_MW",
+    "power_T1_pct", "energy_3D_pct", "energy_5D_pct", "energy_7D_pct", "energy_5D_pct_se",
+    "wall_s", "cells", "power_T1_pct_se", "thrust_T1_kN", "energy_5D_W_m2",
+    "power_vs_bem_pct", "thrust_vs_bem_pct", "near_wake_grid_scale",
+)  # fmt: skip
+
+
+def grid_scale_index(record: CompactRun) -> float:
+    """Grid-scale content of the mean u plane 1 D behind the rotor [-].
+
+    The 2-delta high-pass d = (u_{j-1} - 2 u_j + u_{j+1}) / 4 (gain 1 at the grid's Nyquist
+    wavenumber, ~(k h)^2 / 4 for resolved scales) along y and along z over the uniform core
+    within 1.5 rotor radii of the hub axis; its rms over the largest wake deficit there.
+    A well-resolved projection gives a small value that falls under refinement; wiggles
+    that the kernel leaves on the grid show as a value that does not.
+    """
+    if "near_wake_u" not in record.data:
+        return float("nan")
+    u = record.series("near_wake_u")
+    y, z = record.series("near_wake_y"), record.series("near_wake_z")
+    jy = np.flatnonzero(np.abs(y - _ROTOR_Y) <= 1.5 * _TIP_RADIUS)
+    kz = np.flatnonzero(np.abs(z - _HUB_Z) <= 1.5 * _TIP_RADIUS)
+    block = u[np.ix_(jy, kz)]
+    dy = 0.25 * (block[:-2, 1:-1] - 2 * block[1:-1, 1:-1] + block[2:, 1:-1])
+    dz = 0.25 * (block[1:-1, :-2] - 2 * block[1:-1, 1:-1] + block[1:-1, 2:])
+    deficit = float(np.max(block) - np.min(block))
+    if deficit <= 0.0:
+        return float("nan")
+    return float(np.sqrt(0.5 * (np.mean(dy**2) + np.mean(dz**2)))) / deficit
+
+
+def _bem_reference() -> tuple[float, float]:
+    """Greedy steady BEM aero power [W] and thrust [N] at the ladder's wind speed."""
+    from helix_cosim.turbine.bem import BEMRotor
+    from helix_cosim.turbine.properties import load_turbine
+    from helix_cosim.turbine.steady import steady_operating_point
+
+    op = steady_operating_point(BEMRotor(load_turbine()), WIND_SPEED)
+    return op.aero_power, op.thrust
+
+
+def _relative(case: list[CompactRun], base: list[CompactRun], key: str, block: int,
+              statistic: str = "mean") -> tuple[float, float]:  # fmt: skip
+    xs, ys = [r.series(key) for r in case], [r.series(key) for r in base]
+    n = [min(x.size, y.size) for x, y in zip(xs, ys, strict=True)]
+    return relative_change([x[:k] for x, k in zip(xs, n, strict=True)],
+                           [y[:k] for y, k in zip(ys, n, strict=True)], statistic, block=block)
+
+
+def ladder_rows(records: list[CompactRun]) -> list[dict[str, Any]]:
+    """One row per level, flow set, case and seed (plus ``pooled`` where a level has two
+    seeds), changes relative to the greedy run of the same level, flow set and seed."""
+    bem_power, bem_thrust = _bem_reference()
+    rows: list[dict[str, Any]] = []
+    by_level: dict[str, list[CompactRun]] = {}
+    for r in records:
+        by_level.setdefault(r.meta["level"], []).append(r)
+    order = {lv: i for i, lv in enumerate(RESOLUTIONS)}
+    for level in sorted(by_level, key=lambda lv: order.get(lv, 99)):
+        recs = by_level[level]
+        for flow in ("caseII", "caseI"):
+            flow_recs = [r for r in recs if r.meta["identity"]["flow_set"] == flow]
+            seeds = sorted({r.meta["identity"]["seed"] for r in flow_recs})
+            groups: list[tuple[str, list[int]]] = [(str(s), [s]) for s in seeds]
+            if len(seeds) > 1:
+                groups.append(("pooled", seeds))
+            for case in (*CASE_II_CASES, *CASE_I_CASES):
+                for label, group in groups:
+                    row = _ladder_row(flow_recs, level, flow, case, label, group,
+                                      bem_power, bem_thrust)  # fmt: skip
+                    if row is not None and not any(
+                        r["level"] == level and r["flow"] == flow and r["case"] == case
+                        and r["seed"] == label for r in rows
+                    ):  # fmt: skip
+                        rows.append(row)
+    return rows
+
+
+def _ladder_row(recs: list[CompactRun], level: str, flow: str, case: str, label: str,
+                seeds: list[int], bem_power: float, bem_thrust: float,
+                ) -> dict[str, Any] | None:  # fmt: skip
+    def pick(c: str) -> list[CompactRun]:
+        found = [next((r for r in recs if r.meta["identity"]["case"] == c
+                       and r.meta["identity"]["seed"] == s), None) for s in seeds]  # fmt: skip
+        return [] if any(f is None for f in found) else found  # type: ignore[misc]
+
+    runs, bases = pick(case), pick(BASELINE_CASE)
+    if not runs:
+        return None
+    first = runs[0].meta
+    dt = float(first["identity"]["record_interval"])
+    block = max(1, int(round(excitation_period(BASELINE_STROUHAL) / dt)))
+    row: dict[str, Any] = {
+        "level": level, "wake_cell_m": first["wake_cell_m"], "kernel_m": first["kernel_m"],
+        "flow": flow, "case": case, "seed": label,
+        "power_T1_MW": float(np.mean([r.series("power_T1").mean() for r in runs])) / 1e6,
+        "thrust_T1_kN": float(np.mean([r.series("thrust_T1").mean() for r in runs])) / 1e3,
+        "energy_5D_W_m2": float(np.mean([disk_energy_flux(r.series("u3_5D"), AIR_DENSITY)
+                                         for r in runs])),  # fmt: skip
+        "wall_s": float(np.mean([r.meta["wall_time_s"] for r in runs])),
+        "cells": int(first["cells"]),
+        "near_wake_grid_scale": float(np.mean([grid_scale_index(r) for r in runs])),
+    }  # fmt: skip
+    if bases:
+        for col, key in (("power_T1_pct", "power_T1"), ("energy_3D_pct", "u3_3D"),
+                         ("energy_5D_pct", "u3_5D"), ("energy_7D_pct", "u3_7D")):  # fmt: skip
+            pct, se = _relative(runs, bases, key, block)
+            row[col] = pct
+            row[col + "_se"] = se
+    if case == BASELINE_CASE and flow == "caseI":
+        aero = float(np.mean([r.series("aero_power_T1").mean() for r in runs]))
+        row["power_vs_bem_pct"] = 100.0 * (aero / bem_power - 1.0)
+        row["thrust_vs_bem_pct"] = 100.0 * (row["thrust_T1_kN"] * 1e3 / bem_thrust - 1.0)
+    return row
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Convergence of the ccw4 5 D gain at the two finest levels with it (Case II).
+
+    Attributes:
+        coarse, fine: the two levels compared.
+        gain_coarse, gain_fine, se_combined: gains [%] and their combined standard error.
+        converged: |difference| < TOLERANCE_FRACTION |gain_fine| or < se_combined.
+    """
+
+    coarse: str
+    fine: str
+    gain_coarse: float
+    gain_fine: float
+    se_combined: float
+    converged: bool
+
+
+#: the ladder's convergence criterion: relative change of the gain between the two finest
+TOLERANCE_FRACTION = 0.10
+
+
+def verdict(rows: list[dict[str, Any]], case: str = "ccw4") -> Verdict | None:
+    """The convergence verdict from the ladder rows (pooled seeds where present)."""
+    chosen: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r["flow"] != "caseII" or r["case"] != case or "energy_5D_pct" not in r:
+            continue
+        if r["level"] not in chosen or r["seed"] == "pooled":
+            chosen[r["level"]] = r
+    ladder = [lv for lv in LEVELS if lv in chosen and lv != "default"]
+    if len(ladder) < 2:
+        return None
+    a, b = chosen[ladder[-2]], chosen[ladder[-1]]
+    se = math.hypot(a["energy_5D_pct_se"], b["energy_5D_pct_se"])
+    diff = abs(b["energy_5D_pct"] - a["energy_5D_pct"])
+    ok = diff < TOLERANCE_FRACTION * abs(b["energy_5D_pct"]) or diff < se
+    return Verdict(ladder[-2], ladder[-1], a["energy_5D_pct"], b["energy_5D_pct"], se, ok)
+
+
+# ------------------------------------------------------------------ outputs
+
+
+def write_ladder_csv(rows: list[dict[str, Any]], path: Path) -> Path:
+    """ladder.csv with LADDER_COLUMNS (empty cells where a value does not apply)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [",".join(LADDER_COLUMNS)]
+    for r in rows:
+        cells = []
+        for c in LADDER_COLUMNS:
+            v = r.get(c, "")
+            cells.append(f"{v:.6g}" if isinstance(v, float) else str(v))
+        lines.append(",".join(cells))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _series(rows: list[dict[str, Any]], flow: str, case: str, column: str):  # noqa: ANN202
+    """(cells, values, errors) of the level rows of one case, pooled where available."""
+    chosen: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r["flow"] == flow and r["case"] == case and column in r:
+            if r["level"] not in chosen or r["seed"] == "pooled":
+                chosen[r["level"]] = r
+    pts = sorted(chosen.values(), key=lambda r: (-r["wake_cell_m"], -r["kernel_m"]))
+    err = [r.get(column + "_se", 0.0) for r in pts]
+    return pts, [r[column] for r in pts], err
+
+
+def ladder_figure(rows: list[dict[str, Any]], path: Path) -> Path:
+    """The 5 D energy gain of ccw4 and dic4 (Case II, and ccw4 in Case I) and the greedy
+    5 D energy flux against the wake cell size, with bootstrap error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for flow, case, style in (("caseII", "ccw4", "o-"), ("caseII", "dic4", "s-"),
+                              ("caseI", "ccw4", "^--")):  # fmt: skip
+        pts, val, err = _series(rows, flow, case, "energy_5D_pct")
+        if pts:
+            ax1.errorbar([p["wake_cell_m"] for p in pts], val, yerr=err, fmt=style, capsize=3,
+                         label=f"{case} ({'Case I' if flow == 'caseI' else 'Case II'})")
+            for p, v in zip(pts, val, strict=True):
+                ax1.annotate(f"eps {p['kernel_m']:g}", (p["wake_cell_m"], v), fontsize=7,
+                             xytext=(4, 4), textcoords="offset points")  # fmt: skip
+    ax1.set_xlabel("cell size in the rotor/wake region [m]")
+    ax1.set_ylabel("5 D wake energy vs greedy [%]")
+    ax1.invert_xaxis()
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=8)
+    for flow, style in (("caseII", "o-"), ("caseI", "^--")):
+        pts, val, _ = _series(rows, flow, BASELINE_CASE, "energy_5D_W_m2")
+        if pts:
+            ax2.plot([p["wake_cell_m"] for p in pts], val, style,
+                     label=f"greedy ({'Case I' if flow == 'caseI' else 'Case II'})")
+    ax2.set_xlabel("cell size in the rotor/wake region [m]")
+    ax2.set_ylabel("greedy 5 D energy flux 0.5 rho <u^3> [W/m^2]")
+    ax2.invert_xaxis()
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.suptitle(
+        "Convergence ladder: single DTU 10 MW turbine, 9 m/s, kernel refined with the grid"
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _fmt(v: Any, digits: int = 1) -> str:
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.{digits}f}"
+    return str(v)
+
+
+def ladder_markdown(rows: list[dict[str, Any]]) -> str:
+    """The ladder as a Markdown table (Case II then Case I)."""
+    head = ("| level | cell [m] | kernel [m] | flow | case | seed | cells | P_T1 [MW] | "
+            "P_T1 [%] | E 3D [%] | E 5D [%] | E 7D [%] | 5 D flux [W/m2] | "
+            "grid-scale index | wall [s] |")  # fmt: skip
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        e5 = _fmt(r.get("energy_5D_pct", float("nan")))
+        if "energy_5D_pct_se" in r and r["case"] != BASELINE_CASE:
+            e5 += f" ± {r['energy_5D_pct_se']:.1f}"
+        pt = _fmt(r.get("power_T1_pct", float("nan")), 2)
+        if r["case"] != BASELINE_CASE and "power_T1_pct_se" in r:
+            pt += f" ± {r['power_T1_pct_se']:.2f}"
+        lines.append(
+            f"| {r['level']} | {r['wake_cell_m']:g} | {r['kernel_m']:g} | {r['flow']} | "
+            f"{r['case']} | {r['seed']} | {r['cells'] / 1e6:.2f} M | {r['power_T1_MW']:.3f} | "
+            f"{pt if r['case'] != BASELINE_CASE else ''} | "
+            f"{_fmt(r.get('energy_3D_pct', float('nan'))) if r['case'] != BASELINE_CASE else ''} | "
+            f"{e5 if r['case'] != BASELINE_CASE else ''} | "
+            f"{_fmt(r.get('energy_7D_pct', float('nan'))) if r['case'] != BASELINE_CASE else ''} | "
+            f"{r['energy_5D_W_m2']:.0f} | {r['near_wake_grid_scale']:.4f} | {r['wall_s']:.0f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+METHOD_TEXT = """\
+## What the ladder measures
+
+The study's single-turbine comparison (DTU 10 MW at 9 m/s, rotor 3 D behind the inflow
+plane) repeated on ever finer grids: Case II (turbulent inflow, TI 5 % target) greedy, CCW
+helix 4 deg and DIC 4 deg at St 0.25, 200 s spin-up then 800 s averaged (ten excitation
+periods), and Case I (uniform laminar inflow) greedy and CCW helix 4 deg, 240 s spin-up
+then two periods. Gains are relative to the greedy run of the same level, flow and seed,
+with a paired moving-block bootstrap standard error (blocks of one excitation period). The
+two finest levels run a second inflow seed.
+
+**What is refined together.** The rotor force is projected with a Gaussian of width eps
+(`flow/actuator.py`); the grid must resolve it, so each level has eps = {ratio:g} cells of
+its rotor/wake region, and the LES step keeps the default's CFL number. The row `default`
+is the uniform 20 m grid with the old 40 m (2-cell) kernel, where the study stood.
+
+**Where the cells go.** Levels `wake*` use the stretched grid of `flow/grid.py`
+(`WakeGridSpec`): uniform cells in x (the FFT direction) and in a core that holds the
+rotor-swept tube plus a margin of half a diameter on each side in y and z, from the ground
+up to a diameter above the hub; outside it the cells grow by at most 6 % per cell to 20 m
+(the old default), so nothing is coarser than before. The pressure solve stays direct
+(FFT in x, eigen-decomposition of the stretched periodic y Laplacian, tridiagonal z) and
+the advection stays kinetic-energy conserving on the stretched grid
+(tests/test_flow_energy.py). The inflow turbulence box is generated at 20 m for every
+level and interpolated to the cells, so each seed's inflow realisation is the same on
+every level: what changes between levels is the resolution of the rotor and its wake.
+
+**Convergence criterion** (fixed before the runs): the Case II ccw4 5 D energy gain at the
+two finest levels differs by less than {tol:.0f} % of its value, or by less than its combined
+standard error.
+"""
+
+
+def write_report(rows: list[dict[str, Any]], docs: Path, figure: Path | None) -> Path:
+    """docs/convergence.md from the ladder rows (every number computed from the records)."""
+    out = [
+        "# Convergence of the wake: rotor projection and grid",
+        "",
+        "Generated by `helix-cosim convergence --no-run` from the committed run records in "
+        "`docs/convergence/runs/` (do not edit by hand).",
+        "",
+        METHOD_TEXT.format(ratio=KERNEL_CELLS_LADDER, tol=100 * TOLERANCE_FRACTION),
+        "## Levels",
+        "",
+        "| level | cell [m] | kernel eps [m] | eps / D | LES dt [s] | grid (nx x ny x nz) "
+        "| cells |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for level in LEVELS:
+        g = level_grid(level)
+        dt = RESOLUTIONS[level].get("les_dt", 0.8)
+        sub = 0.8 / math.ceil(0.8 / dt - 1e-9)
+        out.append(
+            f"| {level} | {level_cell(level):g} | {level_kernel(level):g} | "
+            f"{level_kernel(level) / ROTOR_DIAMETER:.3f} | {sub:.3g} | "
+            f"{g.nx} x {g.ny} x {g.nz} | {g.n_cells / 1e6:.2f} M |"
+        )
+    out += ["", "## Results", "", ladder_markdown(rows)]
+    if figure is not None:
+        out += [f"![ladder]({figure.relative_to(docs).as_posix()})", ""]
+    v = verdict(rows)
+    out += ["## Verdict", ""]
+    if v is None:
+        out.append("Not enough levels with ccw4 yet for a verdict.")
+    else:
+        state = "**converged**" if v.converged else "**not converged**"
+        out.append(
+            f"ccw4 5 D energy gain: {v.gain_coarse:+.1f} % at `{v.coarse}`, "
+            f"{v.gain_fine:+.1f} % at `{v.fine}` (difference "
+            f"{abs(v.gain_fine - v.gain_coarse):.1f} points, {TOLERANCE_FRACTION * 100:.0f} % "
+            f"of the finer value is {TOLERANCE_FRACTION * abs(v.gain_fine):.1f}, combined "
+            f"standard error {v.se_combined:.1f}): {state} by the criterion above."
+        )
+    out.append("")
+    bem = [r for r in rows if r["flow"] == "caseI" and r["case"] == BASELINE_CASE]
+    if bem:
+        out += ["## Rotor loads against standalone BEM (Case I, greedy, uniform 9 m/s)", "",
+                "| level | aero power vs BEM [%] | thrust vs BEM [%] |", "|---|---|---|"]
+        out += [f"| {r['level']} | {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} |"
+                for r in bem]  # fmt: skip
+        out.append("")
+    out += [
+        "## Reproduce",
+        "",
+        "`make convergence` (resumable: runs with a record in `docs/convergence/runs/` are "
+        "skipped; commit the records as they appear), then `helix-cosim convergence --no-run` "
+        "rewrites `docs/convergence/ladder.csv`, `ladder.png` and this page.",
+        "",
+    ]
+    path = docs / "convergence.md"
+    path.write_text("\n".join(out))
+    return path

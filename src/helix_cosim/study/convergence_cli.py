@@ -1,0 +1,99 @@
+"""``helix-cosim convergence``: run the wake convergence ladder and write its page.
+
+Resumable across machines: a run whose compact record is in ``--records`` is never run
+again; finished runs are reduced to records as soon as their level's runs end. Without
+``--no-run`` the missing runs are simulated level by level (coarse first), then
+``ladder.csv``, ``ladder.png`` and ``docs/convergence.md`` are rewritten from the records.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from helix_cosim.study.cases import RESOLUTIONS
+from helix_cosim.study.compact import read_all
+from helix_cosim.study.convergence import (
+    LEVELS,
+    collect,
+    done_keys,
+    ladder_figure,
+    ladder_rows,
+    ladder_runs,
+    results_root,
+    write_ladder_csv,
+    write_report,
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--levels", nargs="+", default=list(LEVELS), choices=tuple(RESOLUTIONS),
+                   help="ladder levels, coarse to fine (default: %(default)s)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[1, 2],
+                   help="inflow seeds: the first on every level, all on the two finest")
+    p.add_argument("--spin-up", type=float, default=200.0, help="Case II spin-up [s]")
+    p.add_argument("--averaging", type=float, default=800.0, help="Case II averaging [s]")
+    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    p.add_argument("--fmu-dir", type=Path, default=Path("fmus"), help="built FMUs")
+    p.add_argument("-o", "--output-dir", type=Path, default=Path("results/convergence"),
+                   help="run folders (large; not committed)")
+    p.add_argument("--records", type=Path, default=Path("docs/convergence/runs"),
+                   help="compact run records (small; commit them)")
+    p.add_argument("--docs-dir", type=Path, default=Path("docs"),
+                   help="where convergence.md and convergence/ladder.* go")
+    p.add_argument("--no-run", action="store_true", help="only rewrite the table and page")
+
+
+def write_outputs(records: Path, docs: Path) -> Path:
+    """ladder.csv, ladder.png and convergence.md from the records; returns the page."""
+    rows = ladder_rows(read_all(records))
+    out = docs / "convergence"
+    write_ladder_csv(rows, out / "ladder.csv")
+    figure = ladder_figure(rows, out / "ladder.png") if rows else None
+    return write_report(rows, docs, figure)
+
+
+def cmd_convergence(args: argparse.Namespace) -> int:
+    from helix_cosim.study.runner import run_study
+
+    def log(msg: str) -> None:
+        print(f"{time.strftime('%H:%M:%S')} {msg}", flush=True)
+
+    try:
+        runs = ladder_runs(tuple(args.levels), tuple(args.seeds), args.spin_up, args.averaging)
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if not args.no_run and not (args.fmu_dir / "HelixFlow1T.fmu").is_file():
+            raise ValueError(f"--fmu-dir {args.fmu_dir}: no HelixFlow1T.fmu (run make fmus)")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    collect(args.output_dir, args.records, tuple(args.levels), log)
+    failed = 0
+    if not args.no_run:
+        done = done_keys(args.records)
+        todo = [r for r in runs if r.key not in done]
+        log(f"convergence: {len(runs)} runs, {len(runs) - len(todo)} with a record, "
+            f"{len(todo)} to simulate")  # fmt: skip
+        for level in args.levels:
+            level_runs = [r.run for r in todo if r.level == level]
+            if not level_runs:
+                continue
+            outcomes = run_study(level_runs, results_root(args.output_dir, level),
+                                 args.fmu_dir, workers=args.workers, log=log)  # fmt: skip
+            failed += sum(o.status == "failed" for o in outcomes)
+            collect(args.output_dir, args.records, (level,), log)
+    page = write_outputs(args.records, args.docs_dir)
+    log(f"convergence: {page}, {args.docs_dir / 'convergence' / 'ladder.csv'}")
+    return 1 if failed else 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``convergence`` command to the main CLI's subparsers."""
+    p = subparsers.add_parser("convergence", help="run the wake convergence ladder",
+                              description=__doc__)  # fmt: skip
+    add_arguments(p)
+    p.set_defaults(func=cmd_convergence)
+    return p
