@@ -76,3 +76,55 @@ def test_bad_rotor_placement_raises() -> None:
         _disk(Grid(32, 24, 16, 20.0, 20.0, 20.0), eps=0.0)
     with pytest.raises(ValueError, match="n_radial"):
         polar_points((0, 0, 0), 0, 4, 2.8, 89.15)
+
+
+def _field_moments(grid: Grid, fields: list[np.ndarray], hub: tuple[float, float, float]):
+    """Total force and moments about the hub of force-density fields [N/m^3 / rho]: the
+    integral over the cells, each component at its own staggered points."""
+    dyc, dzc, dyv, dzw = grid.dy_cells, grid.dz_cells, grid.dy_v, grid.dz_w
+    vol_u = grid.dx * dyc[:, None] * dzc[None, :]
+    vol_v = grid.dx * dyv[:, None] * dzc[None, :]
+    vol_w = grid.dx * dyc[:, None] * dzw[None, :]
+    fu, fv, fw = (f.sum(axis=0) for f in fields)  # x integrates out (no x lever arm)
+    yu = grid.y_centres[:, None] - hub[1]
+    zu = grid.z_centres[None, :] - hub[2]
+    yw = grid.y_centres[:, None] - hub[1]
+    zw = grid.z_faces[None, :] - hub[2]
+    force = np.array([np.sum(vol_u * fu), np.sum(vol_v * fv), np.sum(vol_w * fw)])
+    torque = np.sum(vol_w * fw * yw) - np.sum(vol_v * fv * zu)  # about x
+    tilt = np.sum(vol_u * fu * zu)  # lever arm z of the axial force
+    yaw = np.sum(vol_u * fu * yu)
+    return force, torque, tilt, yaw
+
+
+def test_projected_loads_equal_the_rotor_loads_on_a_stretched_grid() -> None:
+    """Thrust, torque and the tilt/yaw moments (the helix *is* a rotating tilt/yaw moment)
+    of the projected field equal those of the point forces, on a wake grid."""
+    from helix_cosim.flow.grid import WakeGridSpec
+
+    hub = (300.0, 400.0, 119.0)
+    grid = WakeGridSpec(cell=10.0, lx=640.0, ly=800.0, lz=500.0).build([(hub[1], hub[2], 89.15)])
+    assert not grid.uniform
+    disk = _disk(grid, hub=hub, eps=15.0)
+    rng = np.random.default_rng(3)
+    r, psi = disk.radius, disk.azimuth
+    # thrust with a rotating tilt/yaw part (1P-like), tangential forces giving a torque
+    fx = -(2e3 + 1.5e3 * np.cos(psi - 0.7)) * r / r.max() + 10 * rng.standard_normal(r.size)
+    ft = 400.0 * (r / r.max())
+    fy, fz = -ft * np.cos(psi), -ft * np.sin(psi)
+    fields = [np.zeros(grid.shape), np.zeros(grid.shape), np.zeros(grid.shape_w)]
+    disk.add_forces(fx, fy, fz, RHO, *fields)
+    force, torque, tilt, yaw = _field_moments(grid, fields, hub)
+    dy, dz = disk.xyz[:, 1] - hub[1], disk.xyz[:, 2] - hub[2]
+    scale = np.abs(fx).sum()
+    assert RHO * force == pytest.approx([fx.sum(), fy.sum(), fz.sum()], abs=1e-12 * scale)
+    # moments: exact up to the kernel's truncation at 3 eps (tail weight exp(-9) ~ 1e-4 of
+    # the peak, slightly asymmetric off the lattice)
+    assert RHO * torque == pytest.approx(np.sum(dy * fz - dz * fy), rel=2e-5)
+    assert RHO * tilt == pytest.approx(np.sum(dz * fx), rel=2e-5)
+    assert RHO * yaw == pytest.approx(np.sum(dy * fx), rel=2e-5)
+    # and the kernel-weighted velocity of a linear field is exact there too
+    u = 8.0 + 0.01 * (grid.z_centres[None, None, :] - hub[2]) + np.zeros(grid.shape)
+    us, _, _ = disk.sample(u, np.zeros(grid.shape), np.zeros(grid.shape_w))
+    clear = disk.xyz[:, 2] > 3 * 15.0  # kernels the ground does not cut
+    assert np.allclose(us[clear], 8.0 + 0.01 * dz[clear], atol=2e-5)  # truncation only

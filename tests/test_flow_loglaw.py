@@ -11,20 +11,34 @@ surface layer), mean wall stress within 15 % of u_*^2, resolved turbulence prese
 (sigma_u / u_* in [1.5, 3.5], atmospheric surface layers give ~2.4). The non-dimensional
 shear phi = kappa z / u_* dU/dz is known to overshoot 1 near the wall with Smagorinsky
 (log-layer mismatch, ~1.5 here, see docs/flow.md); it is bounded, not asserted to be 1.
+The same holds on a grid stretched in z above the surface layer (uniform to 0.44 H, then
+growing by 8 % per cell to the lid), as the wake grids are.
 """
 
 import numpy as np
+import pytest
 
-from helix_cosim.flow.grid import Grid
+from helix_cosim.flow.grid import Grid, stretched_widths
 from helix_cosim.flow.sgs import KAPPA
 from helix_cosim.flow.solver import LesSolver, SolverSettings
 
 H, U_STAR, Z0 = 1.0, 1.0, 1.0e-4
 
 
-def test_neutral_boundary_layer_follows_log_law() -> None:
-    n, nz = 32, 16
-    grid = Grid(n, n, nz, 2 * H / n, 2 * H / n, H / nz)
+def _grid(kind: str) -> Grid:
+    n = 32
+    if kind == "uniform":
+        return Grid(n, n, 16, 2 * H / n, 2 * H / n, H / 16)
+    widths, _ = stretched_widths(0.44 * H, 0.56 * H, H / 16, 1.08, 1.0)
+    edges = np.concatenate([[0.0], np.cumsum(widths)])
+    return Grid(n, n, widths.size, 2 * H / n, 2 * H / n, float(widths.min()),
+                z_edges=tuple(edges * H / edges[-1]))  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["uniform", "stretched"])
+def test_neutral_boundary_layer_follows_log_law(kind: str) -> None:
+    grid = _grid(kind)
+    n, nz = grid.nx, grid.nz
     settings = SolverSettings(ground="wall", z0=Z0, body_force=(U_STAR**2 / H, 0.0, 0.0))
     solver = LesSolver(grid, settings)
     rng = np.random.default_rng(0)
@@ -50,5 +64,5 @@ def test_neutral_boundary_layer_follows_log_law() -> None:
     assert abs(np.mean(stresses) / U_STAR**2 - 1.0) < 0.15
     assert 1.5 < np.mean(sigma_u) / U_STAR < 3.5
     zf = grid.z_faces[1:-1]
-    phi = KAPPA * zf / U_STAR * np.diff(mean_u) / grid.dz
+    phi = KAPPA * zf / U_STAR * np.diff(mean_u) / np.diff(zc)
     assert np.all((phi[:5] > 0.7) & (phi[:5] < 1.8)), phi[:5]

@@ -61,3 +61,33 @@ def test_taylor_green_stays_divergence_free_and_planar() -> None:
     solver, _ = _run(16, dt=0.1)
     assert np.abs(solver.divergence()).max() < 1e-12
     assert np.abs(solver.w).max() < 1e-12
+
+
+def _stretched_y_run(n: int, dt: float = 0.02) -> float:
+    """Taylor-Green on x uniform, y on the smooth periodic map y = s + a sin(s) (cells vary
+    by +-20 %); the rms error against the exact solution at T_END."""
+    h = 2 * np.pi / n
+    s = np.arange(n + 1) * h
+    edges = s + 0.2 * np.sin(s)
+    widths = np.diff(edges)
+    grid = Grid(n, n, 3, dx=h, dy=float(widths.min()), dz=h, y_edges=tuple(edges))
+    solver = LesSolver(grid, SolverSettings(smagorinsky_constant=0.0, nu_molecular=NU,
+                                            ground="free_slip", precision="float64"))  # fmt: skip
+    xf, yc = grid.x_faces[:, None, None], grid.y_centres[None, :, None]
+    xc, yf = grid.x_centres[:, None, None], grid.y_faces[None, :, None]
+    solver.u[:] = U0 * np.sin(xf) * np.cos(yc)
+    solver.v[:] = -U0 * np.cos(xc) * np.sin(yf)
+    solver.project()
+    for _ in range(round(T_END / dt)):
+        solver.advance(dt)
+    decay = np.exp(-2 * NU * solver.time)
+    err_u = solver.u - U0 * np.sin(xf) * np.cos(yc) * decay
+    err_v = solver.v + U0 * np.cos(xc) * np.sin(yf) * decay
+    return float(np.sqrt(np.mean(err_u**2 + err_v**2)))
+
+
+def test_taylor_green_on_a_stretched_grid_converges_at_second_order() -> None:
+    errors = np.array([_stretched_y_run(n) for n in (16, 32, 64)])
+    orders = np.log2(errors[:-1] / errors[1:])
+    assert errors[-1] < 2e-3
+    assert np.all(orders > 1.8) and np.all(orders < 2.4), orders

@@ -30,6 +30,11 @@ from .grid import Grid
 
 #: Default Gaussian width in cells of max(dx, dy, dz) (see module docstring).
 DEFAULT_KERNEL_WIDTH_CELLS = 2.0
+#: Narrowest kernel accepted, in cells of the grid around the rotor: below one cell the
+#: sampled Gaussian degenerates towards a single cell (the force aliases to the grid scale,
+#: what docs/convergence.md's grid-scale index measures) and the filtered-disk correction,
+#: which assumes the continuous kernel, no longer describes what the grid carries.
+MIN_KERNEL_CELLS = 1.0
 #: Kernel truncation radius in units of eps (exp(-9) = 1.2e-4 of the peak).
 KERNEL_CUTOFF = 3.0
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 from .fringe import FringeSettings
 from .grid import Grid, WakeGridSpec
 from .output import OutputSettings
@@ -192,6 +194,28 @@ class FlowConfig:
                         f"probe turbine index {p.turbine} out of range (have {len(self.turbines)})"
                     )
         self.fringe.validate(self.grid, self.dt)
+        self._check_kernel_resolution()
+
+    def _check_kernel_resolution(self) -> None:
+        """Refuse a kernel narrower than MIN_KERNEL_CELLS of the cells around a rotor: the
+        grid could not carry the projected force (it would alias to grid-scale wiggles)."""
+        from .actuator import MIN_KERNEL_CELLS
+
+        g, eps = self.grid, self.effective_kernel_width
+        for n, t in enumerate(self.turbines):
+            zh = self.hub_height if t.z is None else t.z
+            r = t.tip_radius + eps
+            yc, zc = g.y_centres, g.z_centres
+            near_y = np.abs((yc - t.y + 0.5 * g.ly) % g.ly - 0.5 * g.ly) <= r
+            near_z = np.abs(zc - zh) <= r
+            cell = max(g.dx, float(np.max(g.dy_cells[near_y], initial=0.0)),
+                       float(np.max(g.dz_cells[near_z], initial=0.0)))  # fmt: skip
+            if eps < MIN_KERNEL_CELLS * cell * (1.0 - 1e-9):
+                raise ValueError(
+                    f"kernel_width = {eps:g} m is narrower than {MIN_KERNEL_CELLS:g} cell of "
+                    f"{cell:g} m around turbine {n}: refine the grid there (grid.cell of a "
+                    "stretched grid) or widen kernel_width"
+                )
 
     @property
     def ground_kind(self) -> str:

@@ -85,35 +85,42 @@ def max_neighbour_ratio(widths: np.ndarray, periodic: bool) -> float:
     return float(np.max(np.maximum(ratio, 1.0 / ratio)))
 
 
+def _growth(n: int, cell: float, ratio: float, max_cell: float) -> np.ndarray:
+    """n cells growing from ``cell`` by ``ratio`` per cell, capped at ``max_cell``."""
+    return np.minimum(cell * ratio ** np.arange(1, n + 1), max_cell)
+
+
 def stretched_widths(
     core_width: float, outer_width: float, cell: float, ratio: float, max_cell: float
 ) -> tuple[np.ndarray, int]:
     """Cell widths of a core of uniform ``cell`` widths followed by growing outer cells.
 
-    The core is rounded up to whole cells; the outer part grows by ``ratio`` per cell up to
-    ``max_cell``, then stays there; the number of outer cells is rounded so that one common
-    factor (close to 1) makes them fill ``outer_width`` exactly.
+    The core is rounded up to whole cells (and grown by whole cells where the outer part
+    cannot fit otherwise); the outer cells grow by a common ratio r' <= ``ratio`` (found by
+    bisection so that they fill the rest exactly) and never exceed ``max_cell``; so no two
+    neighbouring cells differ by more than ``ratio``.
 
     Returns:
         (widths of the core cells followed by the outer cells [m], number of core cells).
     """
+    total = core_width + outer_width
     n_core = max(1, math.ceil(core_width / cell - 1e-9))
-    remaining = outer_width - (n_core * cell - core_width)
-    sizes: list[float] = []
-    size = cell
-    total = 0.0
-    while total < remaining - 1e-9:
-        size = min(size * ratio, max_cell)
-        if total + size > remaining + 0.5 * size:
-            break
-        sizes.append(size)
-        total += size
-    outer = np.array(sizes) if sizes else np.zeros(0)
-    if outer.size:
-        outer *= remaining / outer.sum()
-    elif remaining > 1e-9:
-        outer = np.array([remaining])
-    return np.concatenate([np.full(n_core, cell), outer]), n_core
+    while True:
+        rest = total - n_core * cell
+        if rest <= 1e-9 * total:
+            return np.full(n_core, total / n_core), n_core
+        n = 1
+        while _growth(n, cell, ratio, max_cell).sum() < rest:
+            n += 1
+        if n * cell <= rest:  # feasible: some r' in [1, ratio] fills rest exactly
+            lo, hi = 1.0, ratio
+            for _ in range(80):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if _growth(n, cell, mid, max_cell).sum() < rest else (lo, mid)
+            outer = _growth(n, cell, hi, max_cell)
+            outer *= rest / outer.sum()  # the last ulp of the bisection
+            return np.concatenate([np.full(n_core, cell), outer]), n_core
+        n_core += 1
 
 
 @dataclass(frozen=True, eq=False)
