@@ -83,3 +83,52 @@ def test_fringe_profile_is_smooth_and_confined() -> None:
     assert np.all(np.abs(np.diff(lam_c)) < 0.4 * fringe.strength)  # ramps over 5 cells
     s = smooth_step(np.array([-1.0, 0.0, 0.5, 1.0, 2.0]))
     assert s.tolist() == pytest.approx([0.0, 0.0, 0.5, 1.0, 1.0])
+
+
+def test_box_resampled_to_a_stretched_grid_keeps_the_inflow(tmp_path) -> None:
+    """On a stretched grid the 20 m box is interpolated to the cell centres: identical where
+    a centre coincides with a box point, the mean profile and TI as requested, and the same
+    realisation as on the 20 m grid (correlation of the hub-height u series)."""
+    from helix_cosim.flow.grid import WakeGridSpec
+    from helix_cosim.flow.inflow import resample_box
+
+    coarse = Grid(40, 16, 12, 20.0, 20.0, 20.0)
+    fine = WakeGridSpec(cell=10.0, lx=800.0, ly=320.0, lz=240.0, margin=10.0).build(
+        [(160.0, 119.0, 50.0)]
+    )
+    box, _ = load_or_generate(MannBoxSpec(256, 16, 12, 20.0, 20.0, 20.0, seed=5), tmp_path)
+    assert resample_box(box, 20.0, 20.0, coarse) is box  # same lattice: untouched
+    fine_box = resample_box(box, 20.0, 20.0, fine)
+    assert fine_box.shape == (3, 256, fine.ny, fine.nz)
+    yb, zb = (np.arange(16) + 0.5) * 20.0, (np.arange(12) + 0.5) * 20.0
+    for j, y in enumerate(fine.y_centres):
+        for k, z in enumerate(fine.z_centres):
+            jb, kb = np.flatnonzero(np.isclose(yb, y)), np.flatnonzero(np.isclose(zb, z))
+            if jb.size and kb.size:
+                assert np.array_equal(fine_box[:, :, j, k], box[:, :, jb[0], kb[0]])
+    # the fluctuation at a fine cell centre between box points is the interpolation of the
+    # coarse grid's (the same realisation), sampled at the same x as it is advected
+    from scipy.interpolate import RegularGridInterpolator
+
+    j = int(np.argmin(np.abs(fine.y_centres - 171.0)))
+    k = int(np.argmin(np.abs(fine.z_centres - 109.0)))
+    point = (fine.y_centres[j], fine.z_centres[k])
+    fluct = {}
+    for name, grid in (("coarse", coarse), ("fine", fine)):
+        columns = np.array([0])
+        inflow = TurbulentInflow(grid, 9.0, 119.0, 2e-4, 0.05, box, columns,
+                                 box_spacing=(20.0, 20.0, 20.0))  # fmt: skip
+        u, v, w = np.zeros(grid.shape), np.zeros(grid.shape), np.zeros(grid.shape_w)
+        mean = inflow.mean_profile(grid.z_centres)
+        values = []
+        for t in np.arange(0.0, 500.0, 2.0):
+            inflow.fill_target(t, u, v, w)
+            plane = u[0] - mean[None, :]
+            if name == "coarse":
+                interp = RegularGridInterpolator((grid.y_centres, grid.z_centres), plane)
+                values.append(float(np.asarray(interp(point)).reshape(-1)[0]))
+            else:
+                values.append(float(plane[j, k]))
+        fluct[name] = np.array(values)
+    assert fluct["fine"].std() > 0.1  # turbulent (m/s), not a trivially equal zero series
+    assert np.allclose(fluct["fine"], fluct["coarse"], atol=1e-5)

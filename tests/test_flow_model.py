@@ -128,3 +128,28 @@ def test_time_means_and_variances_match_numpy(tmp_path) -> None:
     assert np.allclose(means["ww"], w.var(0), rtol=1e-4, atol=1e-5)
     assert np.allclose(means["uw"], (u * w).mean(0) - u.mean(0) * w.mean(0), atol=1e-4)
     out.close()
+
+
+def test_wake_grid_model_runs_with_probes_and_a_centred_wake(tmp_path) -> None:
+    """The whole model on a stretched wake grid: turbulent inflow through the resampled box,
+    forces, probes (disk averages and wake centre on the stretched cross-plane)."""
+    cfg = FlowConfig.from_dict({
+        "inflow": "uniform", "grid": {"cell": 20.0, "lx": 960.0, "ly": 800.0, "lz": 500.0,
+                                      "max_cell": 40.0, "margin": 40.0},
+        "turbines": [{"x": 300.0, "y": 400.0}], "kernel_width": 30.0, "dt": 1.6,
+        "probes": [{"distance": 1.0}],
+    })  # fmt: skip
+    assert not cfg.grid.uniform
+    model = FlowModel(cfg)
+    model.initialize()
+    n, disk = model.n_points(0), model._disks[0]
+    thrust = 0.5 * 1.225 * np.pi * 89.15**2 * 0.75 * 81.0
+    for _ in range(20):
+        model.set_point_forces(0, -thrust * disk.radius / disk.radius.sum(), np.zeros(n),
+                               np.zeros(n))  # fmt: skip
+        model.step(1.6)
+    p = model.probe_values()
+    assert p["t0_1D_u_disk"] < 8.0
+    assert p["t0_1D_wake_y"] == pytest.approx(400.0, abs=5.0)
+    assert p["t0_1D_wake_z"] == pytest.approx(119.0, abs=20.0)
+    assert np.abs(model.solver.divergence()).max() < 1e-5

@@ -167,11 +167,11 @@ def collect(root: Path, records: Path, levels: tuple[str, ...] = LEVELS,
                     continue
             except (OSError, ValueError):
                 continue
-            target = Path(records) / level / f"{folder.name}.json"
+            target = Path(records) / level / f"{case['run_id']}.json"
             if target.is_file() and json.loads(target.read_text()).get("hash") == case["hash"]:
                 continue
             written.append(write_compact(folder, Path(records) / level, extra))
-            log(f"convergence: record {level}/{folder.name}")
+            log(f"convergence: record {level}/{case['run_id']}")
     return written
 
 

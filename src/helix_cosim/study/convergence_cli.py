@@ -35,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="inflow seeds: the first on every level, all on the two finest")
     p.add_argument("--spin-up", type=float, default=200.0, help="Case II spin-up [s]")
     p.add_argument("--averaging", type=float, default=800.0, help="Case II averaging [s]")
+    p.add_argument("--case1-spin-up", type=float, default=240.0, help="Case I spin-up [s]")
+    p.add_argument("--case1-periods", type=float, default=2.0,
+                   help="Case I excitation periods after the spin-up")
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     p.add_argument("--fmu-dir", type=Path, default=Path("fmus"), help="built FMUs")
     p.add_argument("-o", "--output-dir", type=Path, default=Path("results/convergence"),
@@ -62,7 +65,8 @@ def cmd_convergence(args: argparse.Namespace) -> int:
         print(f"{time.strftime('%H:%M:%S')} {msg}", flush=True)
 
     try:
-        runs = ladder_runs(tuple(args.levels), tuple(args.seeds), args.spin_up, args.averaging)
+        runs = ladder_runs(tuple(args.levels), tuple(args.seeds), args.spin_up, args.averaging,
+                           args.case1_spin_up, args.case1_periods)  # fmt: skip
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if not args.no_run and not (args.fmu_dir / "HelixFlow1T.fmu").is_file():
