@@ -1,4 +1,5 @@
-"""Throughput of the compact LES at the default grid (160 x 60 x 40, 20 m cells).
+"""Throughput of the compact LES at the default grid (160 x 60 x 40, 20 m cells) or at a level
+of the convergence ladder (``--level wake10``: the stretched wake grid, its kernel and dt).
 
 Prints, per case: ms per RK3 step, cell updates per second and the real-time factor
 (simulated / wall time) of the flow solver alone at the default dt. Cases:
@@ -17,8 +18,17 @@ controllers, 1536 point velocities and forces exchanged per turbine and flow ste
 controller FMUs, master, recording) and outside the flow *solver* (the above plus the flow
 FMU's adapter and coupling, estimated with the solver-only ms/step of this run).
 
+Then the memory-bandwidth bound: a triad a = b + s c over float32 arrays of the field size
+gives the machine's streaming bandwidth B [bytes/s]; one RK3 step of the solver streams at
+least BYTES_PER_CELL_STEP bytes per cell (the field arrays each kernel reads and writes,
+counted below), so B / BYTES_PER_CELL_STEP cell-updates/s is the most a memory-bound
+solver could do; printed as ``solver at <P> % of the bandwidth bound``.
+
+``--converged LEVEL`` also runs the two-turbine turbulent scenario on that ladder level and
+prints ``converged configuration: real-time x<F>``.
+
 Usage: python benchmarks/les_throughput.py [--steps N] [--threads T] [--precision P]
-       [--cases a,b] [--coupled-stop S]
+       [--cases a,b] [--coupled-stop S] [--level L] [--converged L]
        python benchmarks/les_throughput.py --inflow-stats [--spin-up S] [--average A]
 
 ``--inflow-stats`` instead runs the empty turbulent default domain and prints the hub-height
@@ -46,20 +56,60 @@ FMU_DIR = Path(__file__).resolve().parents[1] / "fmus"
 
 D = 178.3
 CASES = ("empty-uniform", "empty-turbulent", "two-rotors-turbulent")
+#: field arrays (of the cell count) streamed per RK3 stage: eddy viscosity 4 (u, v, w in,
+#: nu out), momentum RHS 7 (u, v, w, nu in, 3 out), stage update 21 (rhs, forces, fringe
+#: targets, registers, velocities in; registers and velocities out), divergence 4, pressure
+#: solve 12 (transforms in and out, complex spectra count twice), gradient 7; plus the CFL
+#: check (4) once per step. x 4 bytes (float32).
+BYTES_PER_CELL_STEP = 4 * (3 * (4 + 7 + 21 + 4 + 12 + 7) + 4)
 
 
-def _config(case: str, threads: int, precision: str, fft_workers: int) -> FlowConfig:
-    data: dict = {"threads": threads, "precision": precision, "fft_workers": fft_workers}
+def level_flow(level: str) -> dict:
+    """Flow config keys of a study resolution / ladder level (grid, kernel, dt)."""
+    from helix_cosim.study.cases import RESOLUTIONS
+
+    g = dict(RESOLUTIONS[level])
+    if "wake_cell" not in g:
+        return {"grid": g}
+    dt = 0.8 / np.ceil(0.8 / g["les_dt"] - 1e-9)  # the substep the 0.8 s exchange gives
+    return {"grid": {"cell": g["wake_cell"]}, "kernel_width": g["kernel_width"], "dt": dt}
+
+
+def _config(case: str, threads: int, precision: str, fft_workers: int,
+            level: str = "default") -> FlowConfig:  # fmt: skip
+    data: dict = {"threads": threads, "precision": precision, "fft_workers": fft_workers,
+                  **level_flow(level)}  # fmt: skip
     if "turbulent" in case:
         data["inflow"] = "turbulent"
-    if "rotors" in case:
-        y = 0.5 * FlowConfig().grid.ly
-        data["turbines"] = [{"x": 3 * D, "y": y}, {"x": 8 * D, "y": y}]
+    y = 600.0
+    data["turbines"] = [{"x": 3 * D, "y": y}, {"x": 8 * D, "y": y}]
+    if "rotors" not in case:
+        # the grid (a wake grid is built around rotors) but no rotors in the flow
+        cfg = FlowConfig.from_dict(data)
+        data = {**data, "grid": cfg.grid, "turbines": []}
+        return FlowConfig(**{k: v for k, v in data.items() if k != "turbines"})
     return FlowConfig.from_dict(data)
 
 
-def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: int) -> dict:
-    cfg = _config(case, threads, precision, fft_workers)
+def triad_bandwidth(n: int, repeats: int = 20) -> float:
+    """Streaming bandwidth [bytes/s] of a = b + s c over float32 arrays of n values
+    (3 arrays x 4 bytes per element moved; best of ``repeats``)."""
+    b = np.random.default_rng(0).standard_normal(n).astype(np.float32)
+    c = b[::-1].copy()
+    a = np.empty_like(b)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        np.multiply(c, np.float32(1.5), out=a)
+        np.add(a, b, out=a)
+        best = min(best, time.perf_counter() - t0)
+    # two passes: a = s c (read c, write a), a += b (read a, b, write a): 5 x 4 bytes
+    return 5 * 4 * n / best
+
+
+def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: int,
+             level: str = "default") -> dict:  # fmt: skip
+    cfg = _config(case, threads, precision, fft_workers, level)
     model = FlowModel(cfg)
     t0 = time.perf_counter()
     model.initialize()
@@ -91,13 +141,25 @@ def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: i
     }
 
 
-def coupled_run(stop_time: float, solver_ms_per_step: float | None) -> None:
-    """Run the default two-turbine turbulent scenario with all FMUs and print its figures."""
-    from helix_cosim.cosim.runner import run_scenario
+def coupled_run(stop_time: float, solver_ms_per_step: float | None,
+                level: str | None = None) -> float:  # fmt: skip
+    """Run the default two-turbine turbulent scenario with all FMUs and print its figures
+    (on a ladder level's grid when ``level`` is given); returns the real-time factor."""
+    import tomllib
 
+    from helix_cosim.cosim.runner import run_scenario
+    from helix_cosim.cosim.scenario import scenario_from_dict
+    from helix_cosim.study.cases import RESOLUTIONS
+
+    raw = tomllib.loads(SCENARIO.read_text())
+    if level is not None:
+        raw["flow"].setdefault("parameters", {}).update(RESOLUTIONS[level])
+        raw["scenario"]["name"] = f"les_2t_turbulent_{level}"
     with tempfile.TemporaryDirectory() as tmp:
         overrides = {"stop_time": stop_time, "fmu_dir": str(FMU_DIR), "progress": False}
-        result = run_scenario(SCENARIO, output_dir=tmp, overrides=overrides)
+        scenario = scenario_from_dict(raw, source=str(SCENARIO), base_dir=SCENARIO.parent,
+                                      overrides=overrides)  # fmt: skip
+        result = run_scenario(scenario, output_dir=tmp)
         info = json.loads((result.folder / "run.json").read_text())
     wall, units = info["wall_time_s"], info["unit_wall_time_s"]
     flow = units["flow"]
@@ -111,12 +173,14 @@ def coupled_run(stop_time: float, solver_ms_per_step: float | None) -> None:
     print(f"  {'master+record':>14s}: {rest:7.1f} s ({100 * rest / wall:4.1f} %)")
     print(f"  outside the flow unit: {100 * (1 - flow / wall):.1f} % of the wall time")
     if solver_ms_per_step is not None:
-        dt = FlowConfig().dt
+        dt = _config("two-rotors-turbulent", 1, "float32", 1, level or "default").dt
         solver = solver_ms_per_step * 1e-3 * stop_time / dt
         print(
-            f"  outside the flow solver (solver alone {solver_ms_per_step:.1f} ms/step x "
-            f"{stop_time / dt:.0f} steps = {solver:.1f} s): {100 * (1 - solver / wall):.1f} %"
+            f"  (solver alone {solver_ms_per_step:.1f} ms/step x {stop_time / dt:.0f} steps = "
+            f"{solver:.1f} s)"
         )
+        print(f"outside the flow solver: {100 * (1 - solver / wall):.1f} %")
+    return float(info["real_time_factor"])
 
 
 def inflow_stats(spin_up: float, average: float, threads: int) -> None:
@@ -164,6 +228,11 @@ def main() -> None:
         default=240.0,
         help="simulated seconds of the coupled scenario (0: skip)",
     )
+    parser.add_argument("--level", default="default",
+                        help="study resolution / ladder level of the solver cases")
+    parser.add_argument("--converged", default=None,
+                        help="ladder level whose coupled 2-turbine run is timed as the "
+                        "converged configuration (docs/convergence.md)")
     parser.add_argument("--inflow-stats", action="store_true")
     parser.add_argument("--spin-up", type=float, default=400.0)
     parser.add_argument("--average", type=float, default=1200.0)
@@ -171,17 +240,24 @@ def main() -> None:
     if args.inflow_stats:
         inflow_stats(args.spin_up, args.average, args.threads)
         return
-    g = FlowConfig().grid
+    g = _config("two-rotors-turbulent", 1, "float32", 1, args.level).grid
     print(
-        f"grid {g.nx} x {g.ny} x {g.nz} = {g.n_cells} cells, {g.dx:g} m; "
+        f"level {args.level}: grid {g.nx} x {g.ny} x {g.nz} = {g.n_cells} cells, {g.dx:g} m "
+        f"in x{'' if g.uniform else ' and in the wake core (stretched outside)'}; "
         f"precision {args.precision}, numba threads {args.threads}, fft workers "
         f"{args.fft_workers}, {args.steps} steps"
     )
+    bandwidth = triad_bandwidth(g.n_cells)
+    bound = bandwidth / BYTES_PER_CELL_STEP
+    print(f"triad bandwidth {bandwidth / 1e9:.1f} GB/s over {g.n_cells} float32 values: "
+          f"bound {bound / 1e6:.1f} M cell-updates/s at {BYTES_PER_CELL_STEP} bytes per "
+          "cell and step")  # fmt: skip
     solver_ms = None
     for case in args.cases.split(","):
         if case not in CASES:
             raise ValueError(f"unknown case {case!r}; allowed: {', '.join(CASES)}")
-        r = run_case(case, args.steps, args.threads, args.precision, args.fft_workers)
+        r = run_case(case, args.steps, args.threads, args.precision, args.fft_workers,
+                     args.level)  # fmt: skip
         if case == "two-rotors-turbulent":
             solver_ms = r["ms_per_step"]
         print(
@@ -190,8 +266,16 @@ def main() -> None:
             f"real-time x{r['realtime_factor']:5.1f} at dt {r['dt']:g} s  "
             f"(CFL {r['cfl']:.2f}, init {r['init_s']:.1f} s)"
         )
+        if case == "two-rotors-turbulent":
+            print(f"solver at {100 * r['cells_per_s'] / bound:.0f} % of the bandwidth bound")
     if args.coupled_stop > 0:
-        coupled_run(args.coupled_stop, solver_ms)
+        factor = coupled_run(args.coupled_stop, solver_ms if args.level == "default" else None)
+        print(f"coupled default: real-time x{factor:.1f}")
+        if args.converged:
+            solver = run_case("two-rotors-turbulent", max(5, args.steps // 4), args.threads,
+                              args.precision, args.fft_workers, args.converged)  # fmt: skip
+            factor = coupled_run(args.coupled_stop, solver["ms_per_step"], args.converged)
+            print(f"converged configuration: real-time x{factor:.1f} ({args.converged})")
 
 
 if __name__ == "__main__":
