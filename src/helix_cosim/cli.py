@@ -1,7 +1,9 @@
 """Command line: ``helix-cosim run|validate|build-fmus|demo|plot|tune|study``.
 
 ``orchestrator/run.py SCENARIO`` is the same as ``helix-cosim run SCENARIO``.
-Exit codes: 0 success, 1 simulation failed (partial results on disk), 2 bad input.
+Exit codes: 0 success, 1 simulation failed (partial results on disk), 2 bad input or a
+results folder that exists or is in use (nothing ran), 130/143 interrupted by SIGINT/SIGTERM
+(the results up to then on disk, status "interrupted").
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmu-dir", type=Path, default=None, help="override [simulation] fmu_dir")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plot", action="store_true", help="skip the summary figure")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing results folder of the same name")
     p.set_defaults(func=cmd_run)
 
     v = sub.add_parser("validate", help="check a scenario and its FMUs without running it")
@@ -50,7 +54,8 @@ def _overrides(args: argparse.Namespace) -> dict:
 def cmd_run(args: argparse.Namespace) -> int:
     from helix_cosim.cosim.runner import run_scenario
 
-    result = run_scenario(args.scenario, output_dir=args.output_dir, overrides=_overrides(args))
+    result = run_scenario(args.scenario, output_dir=args.output_dir, overrides=_overrides(args),
+                          overwrite=args.overwrite)
     print(f"results: {result.folder}  ({result.status}, {result.wall_time:.1f} s wall, "
           f"{result.scenario.simulation.stop_time / max(result.wall_time, 1e-9):.1f}x real time)")
     for turbine, stats in result.summary.items():
@@ -66,10 +71,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from helix_cosim.cosim.runner import check_plain_name
     from helix_cosim.cosim.scenario import load_scenario
     from helix_cosim.cosim.wiring import build_system
 
-    system = build_system(load_scenario(args.scenario, overrides=_overrides(args)))
+    scenario = load_scenario(args.scenario, overrides=_overrides(args))
+    check_plain_name(scenario.name, scenario.source)
+    system = build_system(scenario)
     print(f"{args.scenario}: ok ({len(system.units)} units, {len(system.connections)} "
           f"connections, {len(system.record)} recorded signals)")
     return 0
@@ -138,14 +146,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from helix_cosim.cosim.errors import ScenarioError, SimulationError
+    from helix_cosim.cosim.errors import (
+        ResultsFolderError,
+        RunInterrupted,
+        ScenarioError,
+        SimulationError,
+    )
 
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ScenarioError as exc:
+    except (ScenarioError, ResultsFolderError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RunInterrupted as exc:
+        print(f"interrupted: {exc} (partial results on disk, status 'interrupted')",
+              file=sys.stderr)
+        return exc.exit_code
     except SimulationError as exc:
         print(f"simulation failed: {exc}", file=sys.stderr)
         return 1

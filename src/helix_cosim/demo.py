@@ -69,7 +69,8 @@ def run_les_demo(fmu_dir: Path, output_dir: Path, stop_time: float | None = None
         scenario = scenario_from_dict(raw, source=str(source), base_dir=source.parent)
         print(f"running {scenario.name}: T1 {strategy}, {stop:g} s of "
               f"{scenario.description}")  # fmt: skip
-        result = run_scenario(scenario, output_dir=output_dir, progress=True)
+        result = run_scenario(scenario, output_dir=output_dir, progress=True,
+                              overwrite=True)
         folders.append(result.folder)
         print(f"  {result.wall_time:.0f} s wall ({stop / result.wall_time:.1f}x real time)")
     t_avg = LES_DEMO_AVERAGE_START if stop > 2.0 * LES_DEMO_AVERAGE_START else 0.0
@@ -102,7 +103,7 @@ def run_bem_demo(fmu_dir: Path, output_dir: Path, stop_time: float | None = None
             demo_scenario_path(name), overrides={"fmu_dir": str(fmu_dir), "stop_time": stop_time}
         )
         print(f"running {scenario.name}: {scenario.description}")
-        result = run_scenario(scenario, output_dir=output_dir)
+        result = run_scenario(scenario, output_dir=output_dir, overwrite=True)
         plot_run(result.folder)
         folders.append(result.folder)
         stats = result.summary["T1"]

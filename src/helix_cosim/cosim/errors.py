@@ -18,3 +18,28 @@ class SimulationError(RuntimeError):
     def __init__(self, time: float, message: str) -> None:
         self.time = time
         super().__init__(f"at t = {time:.6g} s: {message}")
+
+
+class RunInterrupted(SimulationError):
+    """The run stopped on SIGINT or SIGTERM at a macro step; the results so far are on disk.
+
+    ``exit_code`` is what a shell reports for that signal (128 + number: 130, 143).
+    """
+
+    def __init__(self, time: float, signum: int) -> None:
+        import signal
+
+        self.signum = signum
+        self.exit_code = 128 + signum
+        name = signal.Signals(signum).name
+        super().__init__(time, f"interrupted by {name}")
+
+
+class ResultsFolderError(RuntimeError):
+    """The results folder cannot be used: it exists (no overwrite), another run holds it, or
+    it became unwritable during the run. The message is one line and names the folder."""
+
+
+class ResultsWriteError(SimulationError):
+    """The results folder became unwritable during the run (one-line message naming it);
+    the files there hold what was written before."""

@@ -25,7 +25,7 @@ class Recorder:
 
     def __init__(self, signals: list[tuple[str, str]], units: dict[str, str],
                  descriptions: dict[str, str], n_max: int, path: Path,
-                 flush_seconds: float = 30.0) -> None:
+                 flush_seconds: float = 10.0) -> None:
         self.signals = signals
         self.names = [f"{u}.{v}" for u, v in signals]
         self.units = units
@@ -36,7 +36,14 @@ class Recorder:
         self.path = Path(path)
         self.flush_seconds = flush_seconds
         self._last_flush = _time.perf_counter()
+        #: samples in the file on disk (after the last successful flush)
+        self.flushed_count = 0
         self.attrs: dict[str, Any] = {}
+
+    @property
+    def flushed_time(self) -> float | None:
+        """Time of the last sample on disk [s], None before the first flush."""
+        return float(self.time[self.flushed_count - 1]) if self.flushed_count else None
 
     def record(self, t: float, values: np.ndarray) -> None:
         if self.count >= len(self.time):
@@ -64,9 +71,11 @@ class Recorder:
     def flush(self) -> None:
         """Write what was recorded so far (atomically: write then rename)."""
         tmp = self.path.with_suffix(".nc.tmp")
+        count = self.count
+        self._last_flush = _time.perf_counter()  # a failing disk is not retried every sample
         self.to_dataset().to_netcdf(tmp, engine="h5netcdf")
         os.replace(tmp, self.path)
-        self._last_flush = _time.perf_counter()
+        self.flushed_count = count
 
 
 def open_timeseries(path: str | Path) -> xr.Dataset:

@@ -1,25 +1,40 @@
 """Run a scenario end to end: validate, wire, export SSP, simulate, record, summarise.
 
 ``run_scenario`` is what both ``orchestrator/run.py`` and ``helix-cosim run`` call. Results go
-to ``<output_dir>/<scenario name>/``:
+to ``<output_dir>/<scenario name>/``, a fresh folder: a run refuses an existing one unless
+asked to overwrite, simulates into ``<output_dir>/.<name>.running/`` while holding the lock
+file ``<output_dir>/.<name>.lock`` (a second run of the same name refuses to start), and
+renames that folder into place when it ends, so the folder never mixes two runs' files:
 
 * ``timeseries.nc`` - every connected signal and every requested output, with units;
-* ``run.json`` - status ("running", "completed", "failed"), error message, package version,
-  FMU paths and GUIDs, wall time per unit, the resolved scenario; while running it is
-  rewritten every ``RUN_JSON_REFRESH_S`` with the simulated and wall time so far (the
-  study scheduler reads it for its ETA);
+* ``run.json`` - status ("running", "completed", "failed", "interrupted"), error message,
+  package version, FMU paths and GUIDs, wall time per unit, the resolved scenario; while
+  running it is rewritten every ``RUN_JSON_REFRESH_S`` with the simulated and wall time so
+  far (the study scheduler reads it for its ETA) and every ``HEARTBEAT_S`` with a heartbeat
+  (``heartbeat``, ``pid``, ``host``): :func:`run_state` calls a "running" run whose writer is
+  gone "stale";
 * ``summary.json`` - per turbine mean power, thrust and their variance, pitch activity;
 * ``SystemStructure.ssd`` - the wired system as SSP;
 * ``scenario.toml`` - a copy of the input file.
+
+SIGINT and SIGTERM stop a run at the next macro step: the results so far are written with
+status "interrupted" and the time reached, and :class:`RunInterrupted` is raised (the CLI
+exits 130 or 143).
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import os
 import shutil
+import signal
+import socket
+import threading
 import time as _time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +42,13 @@ from typing import Any
 import numpy as np
 
 from helix_cosim import __version__
-from helix_cosim.cosim.errors import SimulationError
+from helix_cosim.cosim.errors import (
+    ResultsFolderError,
+    ResultsWriteError,
+    RunInterrupted,
+    ScenarioError,
+    SimulationError,
+)
 from helix_cosim.cosim.master import Master
 from helix_cosim.cosim.recorder import Recorder
 from helix_cosim.cosim.scenario import Scenario, load_scenario
@@ -37,6 +58,12 @@ from helix_cosim.fmi.flow_base import FLOW_OUTPUT_ENV
 
 #: how often a running simulation rewrites run.json with its progress [s of wall time]
 RUN_JSON_REFRESH_S = 20.0
+#: how often a background thread rewrites run.json with a fresh heartbeat [s]
+HEARTBEAT_S = 5.0
+#: a "running" run.json whose heartbeat is older than this is "stale" (its writer died) [s]
+STALE_AFTER_S = 30.0
+#: folder names that a run may write (the scenario name): no path parts, not hidden
+_RESERVED_NAMES = ("", ".", "..")
 
 
 @dataclass
@@ -95,10 +122,131 @@ def _progress(total_steps: int, enabled: bool, desc: str):  # type: ignore[no-un
                            "{rate_fmt}{postfix}]")
 
 
-def run_system(system: System, folder: Path, progress: bool | None = None) -> RunResult:
-    """Simulate a wired system into ``folder``."""
+def check_plain_name(name: str, source: str) -> None:
+    """Refuse a scenario name that is not a plain folder name (``..``, ``a/b``, ``.x``): the
+    results folder must lie directly in the output folder."""
+    bad = (name in _RESERVED_NAMES or name.startswith(".") or any(c in name for c in "/\\\0")
+           or Path(name).name != name)
+    if bad:
+        raise ScenarioError(source, "[scenario] name",
+                            f"{name!r} is not a plain folder name: use letters, digits, "
+                            "'_', '-' and '.', not starting with '.', without '/' or '\\'")
+
+
+class RunFile:
+    """``run.json`` of a live run, rewritten atomically (other processes read it while the run
+    goes on). Every write stamps ``heartbeat`` (Unix time); a daemon thread rewrites it every
+    ``HEARTBEAT_S`` so readers can tell a dead writer (:func:`run_state`). A write error of
+    the thread is kept in ``error`` for the run loop to report."""
+
+    def __init__(self, folder: Path, info: dict[str, Any]) -> None:
+        self.path = folder / "run.json"
+        self.info = info
+        self.info.update(pid=os.getpid(), host=socket.gethostname(),
+                         heartbeat_interval_s=HEARTBEAT_S)
+        self.error: OSError | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def update(self, **fields: Any) -> None:
+        """Merge ``fields`` into the record and rewrite the file."""
+        with self._lock:
+            self.info.update(fields)
+            self.info["heartbeat"] = _time.time()
+            tmp = self.path.with_name("run.json.tmp")
+            tmp.write_text(json.dumps(_jsonable(self.info), indent=2))
+            os.replace(tmp, self.path)
+
+    def _beat(self) -> None:
+        while not self._stop.wait(HEARTBEAT_S):
+            try:
+                self.update()
+            except OSError as exc:
+                self.error = exc
+                return
+
+    def start_heartbeat(self) -> None:
+        """Start the heartbeat thread."""
+        self._thread = threading.Thread(target=self._beat, name="run.json heartbeat",
+                                        daemon=True)
+        self._thread.start()
+
+    def stop_heartbeat(self) -> None:
+        """Stop the heartbeat thread (before the final write)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this host."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_state(folder: str | Path, now: float | None = None) -> str:
+    """The status of the run in ``folder`` as a reader should take it: run.json's
+    ``status``, but "stale" for a "running" run whose writer is gone (its process is dead on
+    this host, or its heartbeat is older than ``STALE_AFTER_S``); "missing" without a
+    readable run.json."""
+    try:
+        info = json.loads((Path(folder) / "run.json").read_text())
+    except (OSError, ValueError):
+        return "missing"
+    status = str(info.get("status", "missing"))
+    if status != "running":
+        return status
+    now = _time.time() if now is None else now
+    beat = info.get("heartbeat")
+    if not isinstance(beat, (int, float)) or now - beat > STALE_AFTER_S:
+        return "stale"
+    pid = info.get("pid")
+    if info.get("host") == socket.gethostname() and isinstance(pid, int) and not _pid_alive(pid):
+        return "stale"
+    return "running"
+
+
+class _StopRequest:
+    """While active (main thread only), SIGINT and SIGTERM only ask the run to stop at the
+    next macro step: an exception raised inside an FMU's Python code would fail its doStep.
+    A second signal interrupts at once (KeyboardInterrupt)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt(f"signal {signum}")
+        self.signum = signum
+
+    def check(self, t: float) -> None:
+        """Raise RunInterrupted at time ``t`` if a signal came."""
+        if self.signum is not None:
+            raise RunInterrupted(t, self.signum)
+
+    def __enter__(self) -> _StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._previous[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
+def _write_inputs(system: System, folder: Path) -> None:
+    """The run's inputs next to its results: scenario copy, SSP, the flow output folder."""
     scenario = system.scenario
-    sim = scenario.simulation
     folder.mkdir(parents=True, exist_ok=True)
     if Path(scenario.source).is_file():
         shutil.copyfile(scenario.source, folder / "scenario.toml")
@@ -108,19 +256,30 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
     # FMU corrupted the heap here (an abort at interpreter exit), see docs/cosim.md.
     os.environ[FLOW_OUTPUT_ENV] = str((folder / "flow").resolve())
 
-    n_steps = int(round(sim.stop_time / sim.base_step))
-    rec_every = int(round(sim.record_interval / sim.base_step))
-    master = Master(system)
+
+def _make_recorder(system: System, master: Master, folder: Path,
+                   n_samples: int) -> tuple[Recorder, list[tuple[int, int]]]:
+    """The recorder of ``system.record`` and where each signal sits in the master's outputs."""
+    scenario = system.scenario
     units = {f"{u}.{v}": system.unit(u).info.variables[v].unit for u, v in system.record}
     desc = {f"{u}.{v}": system.unit(u).info.variables[v].description for u, v in system.record}
-    recorder = Recorder(system.record, units, desc, n_steps // rec_every + 1,
-                        folder / "timeseries.nc")
-    pick = []
-    for u, v in system.record:
-        i = [w.spec.name for w in system.units].index(u)
-        pick.append((i, master.tracked_names[i].index(v)))
+    recorder = Recorder(system.record, units, desc, n_samples, folder / "timeseries.nc")
+    names = [w.spec.name for w in system.units]
+    pick = [(names.index(u), master.tracked_names[names.index(u)].index(v))
+            for u, v in system.record]
+    recorder.attrs.update({"title": f"helix-cosim results: {scenario.name}",
+                           "helix_cosim_version": __version__,
+                           "scenario": json.dumps(_jsonable(scenario.raw)),
+                           "fmu_guids": json.dumps({w.spec.name: w.info.guid
+                                                    for w in system.units}),
+                           "status": "running"})
+    return recorder, pick
 
-    run_info: dict[str, Any] = {
+
+def _run_info(system: System) -> dict[str, Any]:
+    """The first content of run.json: what runs, with which FMUs and parameters."""
+    scenario, sim = system.scenario, system.scenario.simulation
+    return {
         "helix_cosim_version": __version__,
         "scenario": scenario.name,
         "scenario_source": scenario.source,
@@ -134,81 +293,218 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
                   for w in system.units},
         "status": "running",
     }
-    recorder.attrs.update({"title": f"helix-cosim results: {scenario.name}",
-                           "helix_cosim_version": __version__,
-                           "scenario": json.dumps(_jsonable(scenario.raw)),
-                           "fmu_guids": json.dumps({w.spec.name: w.info.guid
-                                                    for w in system.units}),
-                           "status": "running"})
 
-    def write_run_json() -> None:  # atomic: other processes read it while the run goes on
-        tmp = folder / "run.json.tmp"
-        tmp.write_text(json.dumps(_jsonable(run_info), indent=2))
-        os.replace(tmp, folder / "run.json")
 
-    write_run_json()
+def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
+               stop: _StopRequest, bar: Any, n_steps: int, rec_every: int) -> None:
+    """Instantiate, initialise and step to the stop time, sampling every ``rec_every`` steps;
+    checks for a stop request and a failed heartbeat write after every macro step."""
+    wall0 = _time.perf_counter()
+    master.instantiate(n_steps * master.h)
+    master.initialize()
+    sample()
+    stop.check(master.time)
+    next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
+    for n in range(n_steps):
+        master.step()
+        if (n + 1) % rec_every == 0:
+            sample()
+            if _time.perf_counter() > next_refresh:
+                run_file.update(simulated_time_s=master.time,
+                                wall_time_s=_time.perf_counter() - wall0)
+                next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
+        if bar is not None and (n % 20 == 19 or n == n_steps - 1):
+            bar.update(n + 1 - bar.n)
+            bar.set_postfix_str(f"t={master.time:.0f}s", refresh=False)
+        if run_file.error is not None:
+            raise run_file.error
+        stop.check(master.time)
+
+
+def _write_failure(folder: Path, recorder: Recorder, t: float, exc: OSError) -> ResultsWriteError:
+    """The one-line error for a results folder that stopped taking writes."""
+    kept = recorder.flushed_time
+    what = (f"timeseries.nc holds the run up to t = {kept:.6g} s" if kept is not None
+            else "no time series was written")
+    reason = exc.strerror or type(exc).__name__
+    where = f" ({exc.filename})" if exc.filename else ""
+    return ResultsWriteError(t, f"cannot write the results into {folder}: {reason}{where}; "
+                             f"{what}")
+
+
+def _close_results(folder: Path, recorder: Recorder, run_file: RunFile, master: Master,
+                   scenario: Scenario, status: str, error: str | None,
+                   wall: float) -> tuple[dict[str, Any], str, ResultsWriteError | None]:
+    """Final flush, summary.json and run.json; returns the summary, the final status and the
+    write failure if the folder refused them (the files then keep what was written before)."""
+    unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time, strict=False)}
+    recorder.attrs["status"] = status
+    if error:
+        recorder.attrs["error"] = error
+    summary = summarize(recorder.to_dataset(), scenario)
+    failure = None
+    try:
+        recorder.flush()
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    except OSError as exc:
+        failure = _write_failure(folder, recorder, master.time, exc)
+        status, error = "failed", str(failure)
+    try:
+        run_file.update(status=status, error=error, wall_time_s=wall,
+                        simulated_time_s=master.time,
+                        real_time_factor=master.time / wall if wall > 0 else math.inf,
+                        unit_wall_time_s=unit_wall)
+    except OSError as exc:
+        failure = failure or _write_failure(folder, recorder, master.time, exc)
+    return summary, status, failure
+
+
+def run_system(system: System, folder: Path, progress: bool | None = None) -> RunResult:
+    """Simulate a wired system into ``folder`` (created if needed; :func:`run_scenario`
+    gives it a fresh one). Raises RunInterrupted after SIGINT/SIGTERM, ResultsWriteError when
+    the folder stopped taking writes, SimulationError for a failed run, each after writing
+    what it could."""
+    scenario = system.scenario
+    sim = scenario.simulation
+    _write_inputs(system, folder)
+    n_steps = int(round(sim.stop_time / sim.base_step))
+    rec_every = int(round(sim.record_interval / sim.base_step))
+    master = Master(system)
+    recorder, pick = _make_recorder(system, master, folder, n_steps // rec_every + 1)
+
+    def sample() -> None:
+        recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
+
+    run_file = RunFile(folder, _run_info(system))
+    run_file.update()
+    run_file.start_heartbeat()
     wall0 = _time.perf_counter()
     bar = _progress(n_steps, sim.progress if progress is None else progress, scenario.name)
-    status, error = "failed", None
-    try:
-        master.instantiate(sim.stop_time)
-        master.initialize()
-
-        def sample() -> None:
-            recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
-
-        sample()
-        next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
-        for n in range(n_steps):
-            master.step()
-            if (n + 1) % rec_every == 0:
-                sample()
-                if _time.perf_counter() > next_refresh:
-                    run_info["simulated_time_s"] = master.time
-                    run_info["wall_time_s"] = _time.perf_counter() - wall0
-                    write_run_json()
-                    next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
-            if bar is not None and (n % 20 == 19 or n == n_steps - 1):
-                bar.update(n + 1 - bar.n)
-                bar.set_postfix_str(f"t={master.time:.0f}s", refresh=False)
-        status = "completed"
-    except SimulationError as exc:
-        error = str(exc)
-        raise
-    except KeyboardInterrupt:
-        error = f"interrupted by the user at t = {master.time:.6g} s"
-        status = "interrupted"
-        raise
-    except Exception as exc:
-        error = f"at t = {master.time:.6g} s: {type(exc).__name__}: {exc}"
-        raise SimulationError(master.time, f"{type(exc).__name__}: {exc}") from exc
-    finally:
-        if bar is not None:
-            bar.close()
+    status, error, failure = "failed", None, None
+    with _StopRequest() as stop:
+        try:
+            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every)
+            status = "completed"
+        except RunInterrupted as exc:
+            status, error, failure = "interrupted", str(exc), exc
+        except KeyboardInterrupt:  # a second signal, or one outside the main thread
+            failure = RunInterrupted(master.time, signal.SIGINT)
+            status, error = "interrupted", str(failure)
+        except SimulationError as exc:
+            error, failure = str(exc), exc
+        except OSError as exc:  # the recorder's or run.json's writes (FMU errors are above)
+            failure = _write_failure(folder, recorder, master.time, exc)
+            error = str(failure)
+        except Exception as exc:
+            failure = SimulationError(master.time, f"{type(exc).__name__}: {exc}")
+            failure.__cause__ = exc
+            error = str(failure)
+        finally:
+            if bar is not None:
+                bar.close()
+            run_file.stop_heartbeat()
         wall = _time.perf_counter() - wall0
-        unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time, strict=False)}
-        run_info.update({"status": status, "error": error, "wall_time_s": wall,
-                         "simulated_time_s": master.time,
-                         "real_time_factor": master.time / wall if wall > 0 else math.inf,
-                         "unit_wall_time_s": unit_wall})
-        recorder.attrs["status"] = status
-        if error:
-            recorder.attrs["error"] = error
-        recorder.flush()
-        summary = summarize(recorder.to_dataset(), scenario)
-        (folder / "summary.json").write_text(json.dumps(summary, indent=2))
-        write_run_json()
+        summary, status, write_failure = _close_results(folder, recorder, run_file, master,
+                                                        scenario, status, error, wall)
         master.free()
+    failure = failure or write_failure  # the cause of a failed run comes first
+    if failure is not None:
+        raise failure
+    unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time, strict=False)}
     return RunResult(scenario, folder, status, wall, summary, unit_wall)
+
+
+@contextmanager
+def results_lock(output_dir: Path, name: str) -> Iterator[None]:
+    """Hold ``<output_dir>/.<name>.lock`` (fcntl.flock) for the life of one run; a second run
+    of the same name refuses with ResultsFolderError naming the holder."""
+    path = output_dir / f".{name}.lock"
+    try:
+        output_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise ResultsFolderError(f"cannot create the results folder {output_dir / name}: "
+                                 f"{exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise ResultsFolderError(f"another run (pid {holder}) is writing "
+                                     f"{output_dir / name}; wait for it or choose another "
+                                     "scenario name or output folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+def staging_folder(output_dir: Path, name: str) -> Path:
+    """Where a run of ``name`` writes while it runs: ``<output_dir>/.<name>.running``."""
+    return output_dir / f".{name}.running"
+
+
+def _prepare_staging(output_dir: Path, name: str, overwrite: bool) -> Path:
+    """A fresh, empty staging folder; refuses existing results (or an unfinished run's
+    folder) unless ``overwrite``."""
+    final, staging = output_dir / name, staging_folder(output_dir, name)
+    if not overwrite:
+        if final.exists():
+            raise ResultsFolderError(f"{final} exists (a {run_state(final)} run); pass "
+                                     "--overwrite to replace it, or -o for another folder")
+        if staging.exists():
+            raise ResultsFolderError(f"{staging} holds an unfinished run "
+                                     f"({run_state(staging)}); pass --overwrite to replace it")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    return staging
+
+
+def _publish(staging: Path, final: Path) -> None:
+    """Move the finished staging folder to ``final``, replacing what was there whole."""
+    old = final.with_name(f".{final.name}.old")
+    if final.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+    os.replace(staging, final)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None = None,
                  overrides: dict[str, Any] | None = None,
-                 progress: bool | None = None) -> RunResult:
-    """Load (if a path), validate and run a scenario. Raises ScenarioError before running
-    for bad input, SimulationError (after writing the partial results) for a failed run."""
+                 progress: bool | None = None, overwrite: bool = False) -> RunResult:
+    """Load (if a path), validate and run a scenario into ``<output_dir>/<name>``.
+
+    Raises ScenarioError (bad input) or ResultsFolderError (the folder exists and not
+    ``overwrite``, or another run holds it) before running; SimulationError (and its
+    RunInterrupted, ResultsWriteError) after writing the partial results."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides=overrides)
+    check_plain_name(scenario.name, scenario.source)
     system = build_system(scenario)
     base = Path(output_dir) if output_dir is not None else scenario.simulation.output_dir
-    return run_system(system, base / scenario.name, progress=progress)
+    final = base / scenario.name
+    with results_lock(base, scenario.name):
+        staging = _prepare_staging(base, scenario.name, overwrite)
+        try:
+            result = run_system(system, staging, progress=progress)
+        except BaseException:
+            if (staging / "run.json").is_file():  # it ran: the partial results replace
+                _publish_or_keep(staging, final)
+            else:  # it never started: the old results stay as they were
+                shutil.rmtree(staging, ignore_errors=True)
+            raise
+        _publish_or_keep(staging, final)
+    result.folder = final
+    return result
+
+
+def _publish_or_keep(staging: Path, final: Path) -> None:
+    """Publish; when the output folder refuses the rename the results stay in ``staging``
+    (raises ResultsFolderError naming both)."""
+    try:
+        _publish(staging, final)
+    except OSError as exc:
+        raise ResultsFolderError(f"cannot move the results from {staging} to {final}: "
+                                 f"{exc.strerror or exc}; they stay in {staging}") from None
