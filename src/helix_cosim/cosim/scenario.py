@@ -4,7 +4,9 @@ A scenario says what to simulate: the simulation settings, the wind for ``bem`` 
 turbines (each a turbine FMU plus a controller FMU, wired by the per-turbine template in
 :mod:`helix_cosim.cosim.wiring`), optional extra units and connections. The reference of every
 key is in README.md ("Scenario files"). Every error names the file and the key, and lists the
-allowed keys or values.
+allowed keys or values; values outside the documented physical ranges
+(:mod:`helix_cosim.cosim.plausibility`) are refused with the range. Errors in a command-line
+override (``--stop-time`` ...) name the option instead of the file.
 """
 
 from __future__ import annotations
@@ -19,6 +21,13 @@ from typing import Any
 import numpy as np
 
 from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.cosim.plausibility import (
+    MAX_STOP_TIME,
+    SHEAR_EXPONENT,
+    check_parameters,
+    check_range,
+    wind_speed_range,
+)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -84,6 +93,19 @@ _TURBINE_KEYS = {
 }
 _UNIT_KEYS = {"name", "fmu", "rate", "parameters", "inputs", "record"}
 _CONNECTION_KEYS = {"from", "to"}
+
+#: source named by errors in a command-line override
+COMMAND_LINE = "command line"
+#: ``[simulation]`` key -> the command-line option that overrides it
+OVERRIDE_OPTIONS = {
+    "stop_time": "--stop-time",
+    "base_step": "--base-step",
+    "algorithm": "--algorithm",
+    "fmu_dir": "--fmu-dir",
+    "progress": "--no-progress",
+    "output_dir": "--output-dir",
+    "record_interval": "--record-interval",
+}
 
 
 @dataclass
@@ -154,6 +176,9 @@ class Scenario:
     units: list[UnitSpec]
     connections: list[ConnectionSpec]
     raw: dict[str, Any]
+    #: role -> outputs the ``[template.<role>] record`` list names (each must be an output of
+    #: at least one unit of the role; checked against the FMUs by the wiring)
+    template_records: dict[str, list[str]] = field(default_factory=dict)
 
     def unit(self, name: str) -> UnitSpec:
         for u in self.units:
@@ -199,10 +224,53 @@ def _is_multiple(a: float, h: float) -> bool:
     return n >= 1 and abs(n * h - a) <= 1e-9 * max(1.0, a)
 
 
-def convert_parameters(source: str, key: str, params: Any) -> dict[str, float]:
-    """Turn a parameter table into SI values; ``x_deg = v`` becomes ``x = radians(v)``."""
+def _boolean(source: str, key: str, value: Any) -> bool:
+    """A TOML boolean (``true``/``false``); strings such as ``"no"`` are refused."""
+    if not isinstance(value, bool):
+        raise ScenarioError(source, key, f"must be true or false (a TOML boolean, without "
+                            f"quotes), got {value!r}")
+    return value
+
+
+def _path(source: str, key: str, value: Any) -> Path:
+    """A path given as a non-empty string (or a path object, from the command line)."""
+    if isinstance(value, os.PathLike) or (isinstance(value, str) and value.strip()):
+        return Path(value).expanduser()
+    raise ScenarioError(source, key, f"must be a path in quotes, got {value!r}")
+
+
+def _text(source: str, key: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(source, key, f"must be a string in quotes, got {value!r}")
+    return value
+
+
+def _string_list(source: str, key: str, value: Any) -> list[str]:
+    """A list of strings (variable names, file paths), e.g. ``["thrust", "aero_power"]``."""
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ScenarioError(source, key, f"must be a list of strings, e.g. [\"a\", \"b\"], "
+                            f"got {value!r}")
+    return list(value)
+
+
+def _table_list(source: str, key: str, value: Any) -> list[Any]:
+    """An array of tables (``[[key]]``)."""
+    if not isinstance(value, list):
+        raise ScenarioError(source, key, f"must be an array of tables ([[{key}]]), got {value!r}")
+    return value
+
+
+def convert_parameters(source: str, key: str, params: Any,
+                       role: str | None = None) -> dict[str, float]:
+    """Turn a parameter table into SI values; ``x_deg = v`` becomes ``x = radians(v)``.
+
+    With ``role`` ("turbine", "controller", "flow") the values are also checked against the
+    documented ranges and whole-number parameters of that role
+    (:func:`helix_cosim.cosim.plausibility.check_parameters`)."""
     if not isinstance(params, dict):
         raise ScenarioError(source, key, "must be a table of name = number")
+    if role is not None:
+        check_parameters(source, key, role, params)
     out: dict[str, float] = {}
     for name, value in params.items():
         v = _number(source, f"{key}.{name}", value)
@@ -224,10 +292,7 @@ def load_parameter_file(path: Path, source: str, key: str) -> dict[str, dict[str
     """
     if not path.is_file():
         raise ScenarioError(source, key, f"parameter file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(str(path), "TOML", str(exc)) from exc
+    data = read_toml(path)
     by_role: dict[str, dict[str, float]] = {"turbine": {}, "controller": {}}
     for section, table in data.items():
         if section not in PARAMETER_FILE_SECTIONS:
@@ -235,6 +300,9 @@ def load_parameter_file(path: Path, source: str, key: str) -> dict[str, dict[str
                 str(path), section,
                 f"unknown section; allowed: {', '.join(PARAMETER_FILE_SECTIONS)}",
             )
+        if not isinstance(table, dict):
+            raise ScenarioError(str(path), section, f"must be a table ([{section}] with "
+                                f"name = value lines), got {table!r}")
         role, prefix = PARAMETER_FILE_SECTIONS[section]
         for name, value in table.items():
             if isinstance(value, dict):
@@ -265,34 +333,157 @@ def _resolve(base: Path, p: str | Path) -> Path:
     return p if p.is_absolute() else (base / p)
 
 
+class _Origin:
+    """Where each ``[simulation]`` key came from: the file, or a command-line option."""
+
+    def __init__(self, source: str, cli_keys: set[str]) -> None:
+        self.source = source
+        self.cli_keys = cli_keys
+
+    def __call__(self, key: str) -> tuple[str, str]:
+        """(source, key) to name in an error about ``[simulation] key``."""
+        if key in self.cli_keys:
+            return COMMAND_LINE, OVERRIDE_OPTIONS.get(key, f"override {key}")
+        return self.source, f"simulation.{key}"
+
+    def label(self, key: str) -> str:
+        """How a message refers to another key: ``base_step`` or ``--base-step``."""
+        return OVERRIDE_OPTIONS.get(key, key) if key in self.cli_keys else key
+
+
+def _merge_overrides(source: str, sim_raw: dict[str, Any],
+                     overrides: dict[str, Any]) -> tuple[dict[str, Any], set[str]]:
+    """``[simulation]`` with the command-line overrides applied; also the overridden keys."""
+    merged = dict(sim_raw)
+    cli_keys = set()
+    for k, v in overrides.items():
+        if k not in _SIMULATION_KEYS:
+            raise ScenarioError(source, f"override {k}", f"allowed: {sorted(_SIMULATION_KEYS)}")
+        if v is not None:
+            merged[k] = v
+            cli_keys.add(k)
+    return merged, cli_keys
+
+
+def _simulation_settings(source: str, base_dir: Path, sim_raw: dict[str, Any],
+                         overrides: dict[str, Any]) -> SimulationSettings:
+    """Validated master settings; times in s. Errors in an override name the option."""
+    merged, cli_keys = _merge_overrides(source, sim_raw, overrides)
+    where = _Origin(source, cli_keys)
+    sim = SimulationSettings()
+    for key in ("stop_time", "base_step", "record_interval"):
+        if key in merged:
+            setattr(sim, key, _number(*where(key), merged[key], positive=True))
+    if "algorithm" in merged:
+        if merged["algorithm"] not in ALGORITHMS:
+            raise ScenarioError(*where("algorithm"), f"{merged['algorithm']!r} is not one of "
+                                f"{', '.join(ALGORITHMS)}")
+        sim.algorithm = merged["algorithm"]
+    if "progress" in merged:
+        sim.progress = _boolean(*where("progress"), merged["progress"])
+    if "output_dir" in merged:
+        sim.output_dir = _path(*where("output_dir"), merged["output_dir"])
+    if "fmu_dir" in merged:
+        sim.fmu_dir = _resolve(base_dir, _path(*where("fmu_dir"), merged["fmu_dir"]))
+    else:  # default: $HELIX_COSIM_FMU_DIR, else fmus/ in the working directory
+        sim.fmu_dir = Path(os.environ.get("HELIX_COSIM_FMU_DIR", "fmus")).resolve()
+    _check_times(sim, where)
+    return sim
+
+
+def _check_times(sim: SimulationSettings, where: _Origin) -> None:
+    """stop_time <= MAX_STOP_TIME; record_interval <= stop_time; both multiples of base_step."""
+    if sim.stop_time > MAX_STOP_TIME:
+        raise ScenarioError(*where("stop_time"), f"{sim.stop_time:g} s is above the limit "
+                            f"{MAX_STOP_TIME:g} s (11.6 days of simulated time); split the "
+                            "run or lower the stop time")
+    if sim.record_interval > sim.stop_time:
+        raise ScenarioError(*where("record_interval"),
+                            f"{sim.record_interval:g} s is longer than {where.label('stop_time')}"
+                            f" {sim.stop_time:g} s: nothing would be recorded after t = 0; "
+                            "give a record interval <= the stop time")
+    step = where.label("base_step")
+    for key in ("record_interval", "stop_time"):
+        value = getattr(sim, key)
+        if not _is_multiple(value, sim.base_step):
+            raise ScenarioError(*where(key), f"{value} s is not an integer multiple of {step} "
+                                f"{sim.base_step} s")
+
+
+def _common_hub_height(source: str, turbines: list[TurbineSpec]) -> tuple[float, int] | None:
+    """The hub height [m] the turbines' positions give (z = 0: not given) and the index of the
+    first turbine that gives it; refuses turbines of different heights, because the flow FMUs
+    have one ``hub_height`` for all turbines."""
+    given = [(i, t) for i, t in enumerate(turbines) if t.position_given and t.position[2] != 0.0]
+    if not given:
+        return None
+    i0, t0 = given[0]
+    for i, t in given[1:]:
+        if t.position[2] != t0.position[2]:
+            raise ScenarioError(
+                source, f"turbines[{i}].position",
+                f"hub height z = {t.position[2]:g} m differs from {t0.name}'s "
+                f"{t0.position[2]:g} m, but the flow FMU has one hub_height for every turbine: "
+                "give every turbine the same z (or 0 for the flow's hub_height)")
+    return t0.position[2], i0
+
+
+def _agree(source: str, params: dict[str, float], name: str, value: float, key: str) -> None:
+    """Set flow parameter ``name`` from a turbine's ``key``; refuse an explicit
+    ``[flow.parameters]`` value that says otherwise."""
+    if name in params and params[name] != value:
+        raise ScenarioError(source, f"flow.parameters.{name}",
+                            f"{params[name]:g} m disagrees with {key} ({value:g} m): give the "
+                            "position in one place, or the same value in both")
+    params[name] = value
+
+
+def _flow_geometry(source: str, params: dict[str, float], turbines: list[TurbineSpec]) -> None:
+    """Hub positions of the flow unit from the turbines' ``position`` (m)."""
+    for i, t in enumerate(turbines):
+        if t.position_given:
+            _agree(source, params, f"t{i}_x", t.position[0], f"turbines[{i}].position x")
+            _agree(source, params, f"t{i}_y", t.position[1], f"turbines[{i}].position y")
+    hub = _common_hub_height(source, turbines)
+    if hub is not None:
+        _agree(source, params, "hub_height", hub[0], f"turbines[{hub[1]}].position z")
+
+
 def _flow_unit(source: str, base_dir: Path, sim: SimulationSettings, flow_raw: dict,
                turbines: list[TurbineSpec], wind_speed: float) -> UnitSpec:
     """The flow unit of a coupled scenario: FMU by layout size, hub positions and wind from
     the turbines and ``[wind]``, inflow kind by name."""
     n = len(turbines)
     if "fmu" in flow_raw:
-        fmu = _resolve(base_dir, flow_raw["fmu"])
+        fmu = _resolve(base_dir, _path(source, "flow.fmu", flow_raw["fmu"]))
     elif n in FLOW_FMUS:
         fmu = sim.fmu_dir / FLOW_FMUS[n]
     else:
         raise ScenarioError(source, "flow.fmu", f"no built-in flow FMU for {n} turbines "
                             f"(have {sorted(FLOW_FMUS)}); give flow.fmu")
-    params = convert_parameters(source, "flow.parameters", flow_raw.get("parameters", {}))
+    params = convert_parameters(source, "flow.parameters", flow_raw.get("parameters", {}),
+                                "flow")
     inflow = flow_raw.get("inflow", "uniform")
     if inflow not in FLOW_INFLOWS:
         raise ScenarioError(source, "flow.inflow",
                             f"{inflow!r} is not one of {', '.join(FLOW_INFLOWS)}")
+    _flow_geometry(source, params, turbines)
     params.setdefault("inflow_kind", FLOW_INFLOWS[inflow])
     params.setdefault("wind_speed", wind_speed)
-    for i, t in enumerate(turbines):
-        if t.position_given:
-            params.setdefault(f"t{i}_x", t.position[0])
-            params.setdefault(f"t{i}_y", t.position[1])
-            if i == 0 and t.position[2]:
-                params.setdefault("hub_height", t.position[2])
     return UnitSpec(name="flow", fmu=fmu, role="flow",
-                    rate=_rate(source, "flow.rate", flow_raw.get("rate", 1)),
-                    parameters=params, record=list(flow_raw.get("record", [])), key="flow")
+                    rate=_rate(source, "flow.rate", flow_raw.get("rate", 1)), parameters=params,
+                    record=_string_list(source, "flow.record", flow_raw.get("record", [])),
+                    key="flow")
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file; a binary or non-UTF-8 file or a syntax error names the file."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(str(path), "file", f"is not a UTF-8 text (TOML) file: {exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), "TOML", str(exc)) from exc
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
@@ -301,10 +492,7 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     source = str(path)
     if not path.is_file():
         raise ScenarioError(source, "file", "scenario file does not exist")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "TOML", str(exc)) from exc
+    raw = read_toml(path)
     return scenario_from_dict(raw, source=source, base_dir=path.parent, overrides=overrides,
                               default_name=path.stem)
 
@@ -322,52 +510,19 @@ def scenario_from_dict(
     _check_keys(source, "", raw, _TOP_KEYS)
 
     meta = _check_keys(source, "scenario", raw.get("scenario", {}), _SCENARIO_KEYS)
-    name = str(meta.get("name", default_name))
+    name = _text(source, "scenario.name", meta.get("name", default_name))
     if not name or any(c in name for c in "/\\ "):
         raise ScenarioError(source, "scenario.name", f"must be a plain folder name, got {name!r}")
 
-    sim_raw = dict(_check_keys(source, "simulation", raw.get("simulation", {}), _SIMULATION_KEYS))
-    for k, v in (overrides or {}).items():
-        if k not in _SIMULATION_KEYS:
-            raise ScenarioError(source, f"override {k}", f"allowed: {sorted(_SIMULATION_KEYS)}")
-        if v is not None:
-            sim_raw[k] = v
-    sim = SimulationSettings()
-    if "stop_time" in sim_raw:
-        sim.stop_time = _number(source, "simulation.stop_time", sim_raw["stop_time"],
-                                positive=True)
-    if "base_step" in sim_raw:
-        sim.base_step = _number(source, "simulation.base_step", sim_raw["base_step"],
-                                positive=True)
-    if "record_interval" in sim_raw:
-        sim.record_interval = _number(source, "simulation.record_interval",
-                                      sim_raw["record_interval"], positive=True)
-    if "algorithm" in sim_raw:
-        alg = sim_raw["algorithm"]
-        if alg not in ALGORITHMS:
-            raise ScenarioError(source, "simulation.algorithm",
-                                f"{alg!r} is not one of {', '.join(ALGORITHMS)}")
-        sim.algorithm = alg
-    if "progress" in sim_raw:
-        sim.progress = bool(sim_raw["progress"])
-    if "output_dir" in sim_raw:
-        sim.output_dir = Path(sim_raw["output_dir"]).expanduser()
-    if "fmu_dir" in sim_raw:
-        sim.fmu_dir = _resolve(base_dir, sim_raw["fmu_dir"])
-    else:  # default: $HELIX_COSIM_FMU_DIR, else fmus/ in the working directory
-        sim.fmu_dir = Path(os.environ.get("HELIX_COSIM_FMU_DIR", "fmus")).resolve()
-    if not _is_multiple(sim.record_interval, sim.base_step):
-        raise ScenarioError(source, "simulation.record_interval",
-                            f"{sim.record_interval} s is not an integer multiple of base_step "
-                            f"{sim.base_step} s")
-    if not _is_multiple(sim.stop_time, sim.base_step):
-        raise ScenarioError(source, "simulation.stop_time",
-                            f"{sim.stop_time} s is not an integer multiple of base_step "
-                            f"{sim.base_step} s")
+    sim = _simulation_settings(
+        source, base_dir, _check_keys(source, "simulation", raw.get("simulation", {}),
+                                      _SIMULATION_KEYS), overrides or {})
 
     wind = _check_keys(source, "wind", raw.get("wind", {}), _WIND_KEYS)
     wind_speed = _number(source, "wind.speed", wind.get("speed", 9.0), positive=True)
+    check_range(source, "wind.speed", wind_speed, wind_speed_range())
     shear = _number(source, "wind.shear_exponent", wind.get("shear_exponent", 0.0))
+    check_range(source, "wind.shear_exponent", shear, SHEAR_EXPONENT)
 
     template = _check_keys(source, "template", raw.get("template", {}), _TEMPLATE_KEYS)
     role_templates: dict[str, dict[str, Any]] = {}
@@ -375,6 +530,9 @@ def scenario_from_dict(
         role_templates[role] = _check_keys(source, f"template.{role}", template.get(role, {}),
                                            _ROLE_TEMPLATE_KEYS)
 
+    template_records = {role: _string_list(source, f"template.{role}.record",
+                                           role_templates[role].get("record", []))
+                        for role in role_templates}
     turbines_raw = raw.get("turbines", [])
     if not isinstance(turbines_raw, list) or not turbines_raw:
         raise ScenarioError(source, "turbines",
@@ -394,7 +552,8 @@ def scenario_from_dict(
             raise ScenarioError(source, f"{key}.name", f"turbine name {tname!r} used twice")
         strategy = t_raw.get("strategy")
         if "controller_fmu" in t_raw:
-            ctrl_fmu = _resolve(base_dir, t_raw["controller_fmu"])
+            ctrl_fmu = _resolve(base_dir, _path(source, f"{key}.controller_fmu",
+                                                t_raw["controller_fmu"]))
         else:
             strategy = strategy or "greedy"
             if strategy not in STRATEGY_FMUS:
@@ -402,41 +561,37 @@ def scenario_from_dict(
                                     f"{strategy!r} is not one of {', '.join(STRATEGY_FMUS)} "
                                     "(or give controller_fmu)")
             ctrl_fmu = sim.fmu_dir / STRATEGY_FMUS[strategy]
-        turb_fmu = (_resolve(base_dir, t_raw["turbine_fmu"]) if "turbine_fmu" in t_raw
-                    else _resolve(sim.fmu_dir, role_templates["turbine"].get("fmu", TURBINE_FMU)))
+        turb_fmu = (_resolve(base_dir, _path(source, f"{key}.turbine_fmu", t_raw["turbine_fmu"]))
+                    if "turbine_fmu" in t_raw else
+                    _resolve(sim.fmu_dir, _path(source, "template.turbine.fmu",
+                                                role_templates["turbine"].get("fmu", TURBINE_FMU))))
         position_given = "position" in t_raw
         pos = t_raw.get("position", [0.0, 0.0, 0.0])
         if not (isinstance(pos, list) and len(pos) == 3):
             raise ScenarioError(source, f"{key}.position", "must be [x, y, z] in m")
         position = tuple(_number(source, f"{key}.position", p) for p in pos)
 
-        params = {
-            "turbine": convert_parameters(source, "template.turbine.parameters",
-                                          role_templates["turbine"].get("parameters", {})),
-            "controller": convert_parameters(source, "template.controller.parameters",
-                                             role_templates["controller"].get("parameters", {})),
-        }
+        params = {role: convert_parameters(source, f"template.{role}.parameters",
+                                           role_templates[role].get("parameters", {}), role)
+                  for role in ("turbine", "controller")}
         params["turbine"].setdefault("shear_exponent", shear)
         if flow_raw is not None:
             params["turbine"].setdefault("inflow_mode", 1.0)  # coupled to the flow unit
         for pname, pvalue in reference_initial_state(wind_speed).items():
             params["turbine"].setdefault(pname, pvalue)
-        files = t_raw.get("parameter_files", [])
-        if not isinstance(files, list):
-            raise ScenarioError(source, f"{key}.parameter_files", "must be a list of paths")
+        files = _string_list(source, f"{key}.parameter_files", t_raw.get("parameter_files", []))
         for j, f in enumerate(files):
             loaded = load_parameter_file(_resolve(base_dir, f), source,
                                          f"{key}.parameter_files[{j}]")
             for role in params:
                 params[role].update(loaded[role])
-        params["turbine"].update(convert_parameters(source, f"{key}.turbine_parameters",
-                                                    t_raw.get("turbine_parameters", {})))
-        params["controller"].update(convert_parameters(source, f"{key}.controller_parameters",
-                                                       t_raw.get("controller_parameters", {})))
+        for role in ("turbine", "controller"):
+            params[role].update(convert_parameters(source, f"{key}.{role}_parameters",
+                                                   t_raw.get(f"{role}_parameters", {}), role))
         inputs = {"wind_speed": wind_speed}
         inputs.update(convert_parameters(source, f"{key}.turbine_inputs",
-                                         t_raw.get("turbine_inputs", {})))
-        record = t_raw.get("record", [])
+                                         t_raw.get("turbine_inputs", {}), "turbine_input"))
+        record = _string_list(source, f"{key}.record", t_raw.get("record", []))
         turbines.append(TurbineSpec(tname, strategy, position,  # type: ignore[arg-type]
                                     position_given))
         units.append(UnitSpec(
@@ -445,8 +600,7 @@ def scenario_from_dict(
                        t_raw.get("controller_rate", role_templates["controller"].get("rate", 1))),
             parameters=params["controller"],
             record=list(record),
-            template_record=DEFAULT_RECORD["controller"]
-            + list(role_templates["controller"].get("record", [])),
+            template_record=DEFAULT_RECORD["controller"] + template_records["controller"],
             turbine=tname, key=key,
         ))
         units.append(UnitSpec(
@@ -454,15 +608,14 @@ def scenario_from_dict(
             rate=_rate(source, f"{key}.turbine_rate",
                        t_raw.get("turbine_rate", role_templates["turbine"].get("rate", 1))),
             parameters=params["turbine"], inputs=inputs,
-            template_record=DEFAULT_RECORD["turbine"]
-            + list(role_templates["turbine"].get("record", [])),
+            template_record=DEFAULT_RECORD["turbine"] + template_records["turbine"],
             turbine=tname, key=key,
         ))
 
     if flow_raw is not None:
         units.append(_flow_unit(source, base_dir, sim, flow_raw, turbines, wind_speed))
 
-    for i, u_raw in enumerate(raw.get("units", [])):
+    for i, u_raw in enumerate(_table_list(source, "units", raw.get("units", []))):
         key = f"units[{i}]"
         u_raw = _check_keys(source, key, u_raw, _UNIT_KEYS)
         if "name" not in u_raw or "fmu" not in u_raw:
@@ -472,16 +625,17 @@ def scenario_from_dict(
             raise ScenarioError(source, f"{key}.name",
                                 f"{uname!r} must be a unique identifier")
         units.append(UnitSpec(
-            name=uname, fmu=_resolve(base_dir, u_raw["fmu"]), role="unit",
+            name=uname, fmu=_resolve(base_dir, _path(source, f"{key}.fmu", u_raw["fmu"])),
+            role="unit",
             rate=_rate(source, f"{key}.rate", u_raw.get("rate", 1)),
             parameters=convert_parameters(source, f"{key}.parameters",
                                           u_raw.get("parameters", {})),
             inputs=convert_parameters(source, f"{key}.inputs", u_raw.get("inputs", {})),
-            record=list(u_raw.get("record", [])), key=key,
+            record=_string_list(source, f"{key}.record", u_raw.get("record", [])), key=key,
         ))
 
     connections: list[ConnectionSpec] = []
-    for i, c_raw in enumerate(raw.get("connections", [])):
+    for i, c_raw in enumerate(_table_list(source, "connections", raw.get("connections", []))):
         key = f"connections[{i}]"
         c_raw = _check_keys(source, key, c_raw, _CONNECTION_KEYS)
         ends = []
@@ -495,7 +649,8 @@ def scenario_from_dict(
         connections.append(ConnectionSpec(su, sv, du, dv, key=key))
 
     return Scenario(
-        name=name, source=source, description=str(meta.get("description", "")),
+        name=name, source=source,
+        description=_text(source, "scenario.description", meta.get("description", "")),
         simulation=sim, wind_speed=wind_speed, shear_exponent=shear, turbines=turbines,
-        units=units, connections=connections, raw=raw,
+        units=units, connections=connections, raw=raw, template_records=template_records,
     )

@@ -9,17 +9,21 @@ Per turbine ``T``, the template connects by name (the controller contract, DESIG
 Explicit ``[[connections]]`` come on top and replace a template or constant source of the same
 input. Everything is checked before any FMU is instantiated: parameters and inputs exist with
 the right causality, both ends of every connection exist and are output -> input of the same
-type and unit, no input has two sources, and every input is connected or given a value.
+type and unit, no input has two sources, every input is connected or given a value, every name
+of a template ``record`` list is an output of some unit of its role, the turbines of a flow are
+at least one rotor diameter apart, and the record fits in memory.
 """
 
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 
 from helix_cosim.cosim.errors import ScenarioError
 from helix_cosim.cosim.fmu_unit import FmuInfo, read_fmu_info
-from helix_cosim.cosim.scenario import ConnectionSpec, Scenario, UnitSpec
+from helix_cosim.cosim.plausibility import MAX_RECORD_BYTES, check_spacing, summarise_names
+from helix_cosim.cosim.scenario import DEFAULT_RECORD, ConnectionSpec, Scenario, UnitSpec
 
 #: template aliases: controller input <- turbine output of another name
 CONTROLLER_INPUT_ALIASES = {"wind_speed": "rotor_wind_speed"}
@@ -105,6 +109,69 @@ def is_field_signal(var: str) -> bool:
     return var.startswith("point_") or "_point_" in var
 
 
+def _unconnected_message(spec: UnitSpec, info: FmuInfo, missing: list[str]) -> str:
+    """What is unconnected (summarised: count, first names, patterns) and what to do."""
+    text = (f"unconnected required input(s) {summarise_names(missing)} of {info.path.name}: "
+            "connect them or give a value")
+    if spec.role == "turbine" and all(is_field_signal(m) for m in missing):
+        text += ("; the actuator-point inputs come from a flow unit: add a [flow] table, or run "
+                 "the turbine in bem mode (inflow_mode = 0)")
+    return text
+
+
+def _check_template_records(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
+    """Every name of ``[template.<role>] record`` must be an output of at least one unit of
+    that role or one of the built-in diagnostics (DEFAULT_RECORD): the template serves FMUs
+    with and without them, anything else is a typo."""
+    for role, names in scenario.template_records.items():
+        outputs = sorted({o for u in scenario.units if u.role == role
+                          for o in infos[u.name].names("output") if not is_field_signal(o)})
+        known = set(outputs) | set(DEFAULT_RECORD.get(role, ()))
+        for r in names:
+            if r not in known:
+                close = difflib.get_close_matches(r, outputs, n=3)
+                hint = f"did you mean {', '.join(close)}? " if close else ""
+                raise ScenarioError(scenario.source, f"template.{role}.record {r!r}",
+                                    f"not an output of any {role} FMU of the scenario; {hint}"
+                                    f"allowed: {', '.join(outputs)}")
+
+
+def _flow_value(flow: UnitSpec, info: FmuInfo, name: str) -> float | None:
+    """A flow parameter [SI]: the scenario's value, else the FMU's start value."""
+    if name in flow.parameters:
+        return flow.parameters[name]
+    var = info.variables.get(name)
+    return None if var is None or var.start is None else float(var.start)
+
+
+def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
+    """Turbines of a flow unit stand at least one rotor diameter apart (positions as the flow
+    sees them: given or the FMU's default layout)."""
+    for flow in (u for u in scenario.units if u.role == "flow"):
+        info = infos[flow.name]
+        hub_z = _flow_value(flow, info, "hub_height")
+        hubs = []
+        for i, t in enumerate(scenario.turbines):
+            x, y = _flow_value(flow, info, f"t{i}_x"), _flow_value(flow, info, f"t{i}_y")
+            if x is None or y is None or hub_z is None:
+                return  # a flow FMU without our layout parameters
+            hubs.append((t.name, f"turbines[{i}]", (x, y, hub_z)))
+        check_spacing(scenario.source, hubs)
+
+
+def _check_record_size(scenario: Scenario, n_signals: int) -> None:
+    """The recorder holds every sample in memory: at most MAX_RECORD_BYTES."""
+    sim = scenario.simulation
+    samples = math.floor(sim.stop_time / sim.record_interval) + 1
+    size = samples * (n_signals + 1) * 8
+    if size > MAX_RECORD_BYTES:
+        raise ScenarioError(scenario.source, "simulation.record_interval",
+                            f"recording {n_signals} signals every {sim.record_interval:g} s for "
+                            f"{sim.stop_time:g} s needs {size / 2**30:.3g} GiB of memory, more "
+                            f"than the {MAX_RECORD_BYTES / 2**30:g} GiB limit: raise "
+                            "record_interval or lower the stop time")
+
+
 def build_system(scenario: Scenario) -> System:
     """Read every FMU's model description and wire and check the system."""
     src = scenario.source
@@ -184,9 +251,7 @@ def build_system(scenario: Scenario) -> System:
                    if (u.name, i) not in connections and i not in constants
                    and i not in optional]
         if missing:
-            raise ScenarioError(src, f"{u.key} ({u.name})",
-                                f"unconnected required input(s) {', '.join(missing)} of "
-                                f"{info.path.name}: connect them or give a value")
+            raise ScenarioError(src, f"{u.key} ({u.name})", _unconnected_message(u, info, missing))
         wired.append(WiredUnit(spec=units_by_name[u.name], info=info, constants=constants))
 
     record: list[tuple[str, str]] = []
@@ -215,5 +280,8 @@ def build_system(scenario: Scenario) -> System:
                 if not is_field_signal(r) and (u.name, r) not in seen:
                     record.append((u.name, r))
                     seen.add((u.name, r))
+    _check_template_records(scenario, infos)
+    _check_rotor_spacing(scenario, infos)
+    _check_record_size(scenario, len(record))
     return System(scenario=scenario, units=wired, connections=list(connections.values()),
                   record=record)
