@@ -12,7 +12,13 @@ import pytest
 from helix_cosim.study import runner as study_runner
 from helix_cosim.study.cases import StudySettings, study_runs
 from helix_cosim.study.report import analyze_study
-from helix_cosim.study.runner import CASE_FILE, is_complete, run_study
+from helix_cosim.study.runner import (
+    CASE_FILE,
+    fmu_digest,
+    is_complete,
+    run_folder_name,
+    run_study,
+)
 
 TINY = StudySettings(
     resolution="tiny", spin_up=2.0, averaging=4.0, base_step=0.4, flow_rate=2, record_interval=0.4
@@ -23,17 +29,33 @@ def _runs() -> list:
     return [r for r in study_runs(TINY, cases=("ccw4",), sets=("caseII",)) if r.layout == "1T"]
 
 
+def _folder(root: Path, run, fmu_dir: Path) -> Path:  # type: ignore[no-untyped-def]
+    """The run's folder in a study run with freeze_code=False."""
+    return root / "runs" / run_folder_name(run, fmu_digest(fmu_dir) + "-live")
+
+
 @pytest.fixture(scope="module")
 def study(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
     root = tmp_path_factory.mktemp("study")
+    tmp = tmp_path_factory.mktemp("tmpdir")  # the run processes' TMPDIR unless the study sets one
     messages: list[str] = []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(study_runner, "PROGRESS_SECONDS", 0.0)  # a progress line every poll
+        mp.setenv("TMPDIR", str(tmp))
         outcomes = run_study(
             _runs(), root, fmu_dir, workers=2, freeze_code=False, log=messages.append
         )
     assert sorted(o.status for o in outcomes) == ["completed", "completed"], messages
+    messages.append(f"left in TMPDIR: {sorted(p.name for p in tmp.iterdir())}")
     return root, messages
+
+
+def test_the_run_processes_leave_no_temporary_folders(study: tuple[Path, list]) -> None:
+    """Each run's FMUs unpack into helix_fmu_* folders; the run processes remove them
+    (their os._exit skipped the atexit cleanup, 3-4 folders of 2.5 MB per run)."""
+    root, messages = study
+    assert messages[-1] == "left in TMPDIR: []"
+    assert not any((root / "runs" / ".tmp").glob("*/*"))
 
 
 def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
@@ -52,10 +74,10 @@ def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
         assert pattern.search(line), line
 
 
-def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:
+def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list], fmu_dir: Path) -> None:
     root, _ = study
     for run in _runs():
-        folder = root / "runs" / run.run_id
+        folder = _folder(root, run, fmu_dir)
         for name in (
             "timeseries.nc",
             "run.json",
@@ -73,7 +95,7 @@ def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> Non
     frozen = [p for p in root.iterdir() if p.name.startswith("fmus_")]
     assert len(frozen) == 1 and any(frozen[0].glob("*.fmu"))
     assert (frozen[0] / "code" / "helix_cosim" / "cosim" / "runner.py").is_file()
-    scenario = json.loads((root / "runs" / _runs()[0].run_id / "scenario.json").read_text())
+    scenario = json.loads((_folder(root, _runs()[0], fmu_dir) / "scenario.json").read_text())
     assert Path(scenario["simulation"]["fmu_dir"]) == frozen[0]
 
 
@@ -82,11 +104,13 @@ def test_finished_runs_are_not_recomputed_and_interrupted_ones_are(
 ) -> None:
     root, _ = study
     greedy, ccw = sorted(_runs(), key=lambda r: r.case != "greedy")
-    g_nc = root / "runs" / greedy.run_id / "timeseries.nc"
+    g_nc = _folder(root, greedy, fmu_dir) / "timeseries.nc"
     mtime = g_nc.stat().st_mtime_ns
     # an interrupted run: its folder never got renamed, a partial one lies around
-    shutil.move(root / "runs" / ccw.run_id, root / "runs" / ".partial" / ccw.run_id)
-    (root / "runs" / ".partial" / ccw.run_id / "run.json").write_text('{"status": "running"}')
+    ccw_folder = _folder(root, ccw, fmu_dir)
+    partial = root / "runs" / ".partial" / ccw_folder.name
+    shutil.move(ccw_folder, partial)
+    (partial / "run.json").write_text('{"status": "running"}')
     messages: list[str] = []
     outcomes = {
         o.run_id: o.status
@@ -96,17 +120,21 @@ def test_finished_runs_are_not_recomputed_and_interrupted_ones_are(
     }
     assert outcomes == {greedy.run_id: "skipped", ccw.run_id: "completed"}
     assert "1 already complete, 1 to simulate" in messages[0]
+    assert f"  reuse   {_folder(root, greedy, fmu_dir).name}" in messages
+    assert f"  compute {ccw_folder.name} (not run yet)" in messages
     assert g_nc.stat().st_mtime_ns == mtime
-    assert not (root / "runs" / ".partial" / ccw.run_id).exists()
+    assert not partial.exists()
     study_file = json.loads((root / "study.json").read_text())
     assert len(study_file["invocations"]) == 2
     assert study_file["invocations"][1]["simulated"] == [ccw.run_id]
 
 
-def test_a_run_with_another_identity_is_recomputed(study: tuple[Path, list]) -> None:
+def test_a_run_with_another_identity_is_recomputed(
+    study: tuple[Path, list], fmu_dir: Path
+) -> None:
     root, _ = study
     run = _runs()[0]
-    folder = root / "runs" / run.run_id
+    folder = _folder(root, run, fmu_dir)
     case = json.loads((folder / CASE_FILE).read_text())
     assert is_complete(folder, case["hash"])
     assert not is_complete(folder, "0" * 16)

@@ -214,8 +214,17 @@ class RunSpec:
             "record_interval": self.settings.record_interval,
         }
 
+    def scenario_identity(self) -> dict[str, Any]:
+        """The run's full scenario dict without the FMU folder (where the FMUs lie changes
+        nothing; what they are enters the study's run identity by their digest)."""
+        scenario = self.scenario_dict(Path("."))
+        del scenario["simulation"]["fmu_dir"]
+        return scenario
+
     def config_hash(self) -> str:
-        text = json.dumps(self.identity(), sort_keys=True)
+        """SHA-256 (16 hex digits) of the identity and the full scenario."""
+        text = json.dumps({**self.identity(), "scenario": self.scenario_identity()},
+                          sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def scenario_dict(self, fmu_dir: Path) -> dict[str, Any]:

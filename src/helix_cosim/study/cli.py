@@ -110,10 +110,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-report", action="store_true", help="only run the simulations")
 
 
+def _input_error(args: argparse.Namespace) -> str | None:
+    """What is wrong with the options that no settings check sees (None: nothing)."""
+    if args.workers is not None and args.workers < 1:
+        return f"--workers must be >= 1, got {args.workers}"
+    if not args.no_run:
+        fmu_dir = Path(args.fmu_dir)
+        if not fmu_dir.is_dir():
+            return f"--fmu-dir {str(fmu_dir)!r} is not a folder (build the FMUs: make fmus)"
+        if not any(fmu_dir.glob("*.fmu")):
+            return f"--fmu-dir {str(fmu_dir)!r} holds no .fmu files (build them: make fmus)"
+    return None
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from helix_cosim.study.report import analyze_study
-    from helix_cosim.study.runner import run_study
+    from helix_cosim.study.runner import STUDY_FILE, StudyBusy, run_study
 
+    problem = _input_error(args)
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     if not args.no_run:
         try:
             settings = StudySettings(
@@ -130,14 +147,18 @@ def cmd_study(args: argparse.Namespace) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         t0 = time.perf_counter()
-        outcomes = run_study(
-            runs,
-            args.output_dir,
-            args.fmu_dir,
-            workers=args.workers,
-            note=args.note,
-            log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m}", flush=True),
-        )
+        try:
+            outcomes = run_study(
+                runs,
+                args.output_dir,
+                args.fmu_dir,
+                workers=args.workers,
+                note=args.note,
+                log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m}", flush=True),
+            )
+        except (StudyBusy, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         print(f"simulations: {(time.perf_counter() - t0) / 60:.1f} min wall")
         failed = [o for o in outcomes if o.status == "failed"]
         if failed:
@@ -149,6 +170,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     else:
         failed = []
     if not args.no_report:
+        if not (Path(args.output_dir) / STUDY_FILE).is_file():
+            print(f"error: no {Path(args.output_dir) / STUDY_FILE}: run the study first",
+                  file=sys.stderr)
+            return 2
         report = analyze_study(args.output_dir, args.docs_dir, note=args.note)
         print(f"report: {report}")
     return 1 if failed else 0

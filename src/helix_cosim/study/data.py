@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Collection
+import sys
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ import xarray as xr
 
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.study.cases import BASELINE_STROUHAL
-from helix_cosim.study.runner import CASE_FILE
+from helix_cosim.study.runner import CASE_FILE, completion_problem
 
 
 @dataclass
@@ -59,20 +60,38 @@ class StudyRun:
         return self.folder / "flow"
 
 
-def load_runs(root: Path, run_ids: Collection[str] | None = None) -> list[StudyRun]:
-    """The complete runs under ``root/runs`` (all, or those named in ``run_ids``; folders
-    without ``case.json`` or not completed are skipped)."""
+def _to_stderr(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def load_runs(
+    root: Path, run_ids: Collection[str] | None = None, warn: Callable[[str], None] | None = None
+) -> list[StudyRun]:
+    """The complete runs under ``root/runs`` (all, or the folders named in ``run_ids``).
+    Folders without ``case.json`` or not completed are skipped; a folder that claims to be
+    complete but is not (a truncated timeseries.nc, a run short of its stop time) is skipped
+    with a message to ``warn`` (default: stderr) naming the folder and the problem."""
     runs = []
     base = Path(root) / "runs"
     if not base.is_dir():
         raise ValueError(f"no runs in {str(root)!r}: run the study first")
+    warn = warn or _to_stderr
     for folder in sorted(base.iterdir()):
         if folder.name.startswith(".") or not (folder / CASE_FILE).is_file():
             continue
         if run_ids is not None and folder.name not in run_ids:
             continue
-        case = json.loads((folder / CASE_FILE).read_text())
+        try:
+            case = json.loads((folder / CASE_FILE).read_text())
+        except (OSError, ValueError) as exc:
+            warn(f"warning: {folder}: unreadable {CASE_FILE} ({exc}); run left out")
+            continue
         if case.get("status") != "completed":
+            continue
+        problem = completion_problem(folder)
+        if problem is not None:
+            warn(f"warning: {folder}: not a complete run ({problem}); left out, run the "
+                 "study again to recompute it")
             continue
         runs.append(
             StudyRun(

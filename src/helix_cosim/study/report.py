@@ -412,13 +412,17 @@ def analyze_study(root: Path, docs_dir: Path, note: str = "") -> Path:
     """Tables, figures and ``docs_dir/study.md`` from the runs in ``root``; returns the report
     path. Figures and tables go to ``docs_dir/study/``."""
     root, docs_dir = Path(root), Path(docs_dir)
-    study = json.loads((root / STUDY_FILE).read_text())
+    try:
+        study = json.loads((root / STUDY_FILE).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"no readable {root / STUDY_FILE} ({type(exc).__name__}): run the "
+                         "study first") from None
     settings = StudySettings.from_dict(study["settings"])
     if note and note != study.get("note"):  # kept for the next rewrite of the report
         study["note"] = note
         (root / STUDY_FILE).write_text(json.dumps(study, indent=2))
     note = note or study.get("note", "")
-    runs = load_runs(root, study.get("run_ids"))
+    runs = load_runs(root, study.get("run_folders", study.get("run_ids")))
     out_dir = docs_dir / "study"
     out_dir.mkdir(parents=True, exist_ok=True)
     tables = build_tables(runs, settings.sweep_cases)
