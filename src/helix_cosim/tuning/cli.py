@@ -10,19 +10,28 @@ main ``helix-cosim`` CLI calls it); ``main(argv)`` runs it standalone
 * ``tune filter -o OUT.toml [--max-phase-lag-deg X] [--plot FILE]``: design the MBC moment
   filter and the generator-speed filter.
 * ``tune make-example -o DATA.csv``: write the synthetic example record.
+
+Bad input ends with exit code 2 and a one-line message that names the file; the output paths
+(``-o``, ``--plot``) are checked for writability before any work is done.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 from helix_cosim.control.controller import ControllerConfig
 from helix_cosim.tuning.actuator_fit import fit_actuator
-from helix_cosim.tuning.actuator_record import load_actuator_csv, write_actuator_csv
+from helix_cosim.tuning.actuator_record import (
+    load_actuator_csv,
+    record_warnings,
+    write_actuator_csv,
+)
 from helix_cosim.tuning.filter_design import (
     DEFAULT_EXCITATION_FREQUENCY,
     DEFAULT_MAX_PHASE_LAG_DEG,
@@ -109,10 +118,40 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return tune
 
 
+def check_writable(path: Path, option: str) -> None:
+    """Refuse an output ``path`` that cannot be written, before any work is done: an existing
+    folder, or a place whose nearest existing parent is not a writable folder (probed by
+    creating a temporary file there, which also catches read-only mounts)."""
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; give a file name")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is not a folder; give a path in a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{option} {path}: the file is not writable")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as error:
+        raise ValueError(f"{option} {path}: cannot write into {parent} "
+                         f"({error.strerror}); give a writable place") from error
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Check ``-o`` and ``--plot`` of any tune command for writability."""
+    for attr, option in (("output", "-o"), ("plot", "--plot")):
+        path = getattr(args, attr, None)
+        if path is not None:
+            check_writable(Path(path), option)
+
+
 def run(args: argparse.Namespace) -> int:
     """Dispatch a parsed ``tune`` command; returns the exit code (2 with a message on
     stderr for bad input: both ``helix-cosim tune`` and :func:`main` come through here)."""
     try:
+        _check_outputs(args)
         return int(args.tune_func(args))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -128,7 +167,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def load_actuator_parameters(path: Path) -> ActuatorParameters:
     """ActuatorParameters from the ``[pitch_actuator]`` table of a TOML file (``fit`` ignored)."""
-    data = read_parameter_toml(path)
+    try:
+        data = read_parameter_toml(path)
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not a UTF-8 text TOML file ({error.reason} at byte "
+                         f"{error.start})") from error
     if "pitch_actuator" not in data:
         raise ValueError(f"{path}: no [pitch_actuator] table")
     values = {k: v for k, v in data["pitch_actuator"].items() if not isinstance(v, dict)}
@@ -137,6 +180,8 @@ def load_actuator_parameters(path: Path) -> ActuatorParameters:
 
 def _cmd_actuator(args: argparse.Namespace) -> int:
     record = load_actuator_csv(args.data)
+    for warning in record_warnings(record):
+        print(f"warning: {warning}", file=sys.stderr)
     fit = fit_actuator(record, max_dead_time=args.max_dead_time)
     print(fit.report())
     write_parameter_toml(
