@@ -96,6 +96,7 @@ def test_range_ends_are_accepted(fmu_dir: Path, params: dict) -> None:
     ("controller_parameters", "reference_wind_speed", 40.0),
     ("controller_parameters", "pitch_offset_deg", 30.0),
     ("turbine_parameters", "air_density", 12.25),
+    ("turbine_parameters", "initial_pitch_deg", 120.0),
     ("turbine_inputs", "wind_speed", 80.0),
 ])
 def test_other_physical_parameters(fmu_dir: Path, where: str, name: str, value: float) -> None:
@@ -200,8 +201,11 @@ def test_units_and_connections_must_be_arrays_of_tables(fmu_dir: Path) -> None:
     ("seed", 1.4, "must be a whole number"),
     ("seed", -3, "allowed integers 0.."),
     ("precision", 2, "allowed integers 0..1"),
+    ("ti", 0.5, "0 <= value < 0.5"),
+    ("ti", -0.1, "0 <= value < 0.5"),
+    ("wind_speed", 30.0, "4 <= value <= 25 m/s"),
 ])
-def test_flow_whole_numbers_are_not_rounded(fmu_dir: Path, name: str, value: float,
+def test_flow_parameters(fmu_dir: Path, name: str, value: float,
                                             fragment: str) -> None:
     raw = coupled(fmu_dir, 1)
     raw["flow"]["parameters"][name] = value

@@ -23,7 +23,10 @@ the allowed range, and says what to change. The ranges (README.md, "Scenario fil
   (25 m/s / 178.3 m = 0.14 Hz), which the MBC separation of excitation and 1P needs.
 * static derating pitch offset [rad]: 0..10 deg (the study's SIC uses 1 and 2 deg; beyond
   10 deg the rotor sheds most of its power below rated, which is shut-down, not derating).
+* initial pitch [rad]: -5..90 deg, the stops of the pitch actuator (turbine/actuator.py).
 * air density [kg/m^3]: 0.9..1.5 (dry air from -30 to +45 degC, sea level to 3 km).
+* turbulence intensity of the flow's inflow [-]: 0 <= ti < 0.5 (the atmospheric range; the
+  flow model refuses 0.5 and above at t = 0).
 * rotor diameter and reference wind speed of the excitation frequency: > 0 and within the
   envelope.
 * whole-number parameters (grid cells ``nx, ny, nz``, ``seed``, mode flags) must be integers:
@@ -142,6 +145,8 @@ def _turbine_ranges() -> dict[str, ValidRange]:
             f"({rated * 30.0 / math.pi:.3g} rpm)",
             low_open=True),
         "shear_exponent": SHEAR_EXPONENT,
+        "initial_pitch": ValidRange(math.radians(-5.0), math.radians(90.0), "rad",
+                                    "the stops of the pitch actuator"),
         "air_density": ValidRange(0.9, 1.5, "kg/m3", "dry air, -30..45 degC, 0..3 km altitude"),
     }
 
@@ -169,7 +174,11 @@ def parameter_ranges(role: str) -> dict[str, ValidRange]:
         return _turbine_ranges()
     if role == "controller":
         return _controller_ranges()
-    if role in ("flow", "turbine_input"):  # the constant wind of bem mode, the LES inflow
+    if role == "flow":
+        return {"wind_speed": wind_speed_range(),
+                "ti": ValidRange(0.0, 0.5, "1", "atmospheric turbulence intensities",
+                                 high_open=True)}
+    if role == "turbine_input":  # the constant wind of bem mode
         return {"wind_speed": wind_speed_range()}
     return {}
 

@@ -111,7 +111,7 @@ def is_field_signal(var: str) -> bool:
 
 def _unconnected_message(spec: UnitSpec, info: FmuInfo, missing: list[str]) -> str:
     """What is unconnected (summarised: count, first names, patterns) and what to do."""
-    text = (f"unconnected required input(s) {summarise_names(missing)} of {info.path.name}: "
+    text = (f"unconnected required input(s) of {info.path.name}: {summarise_names(missing)}; "
             "connect them or give a value")
     if spec.role == "turbine" and all(is_field_signal(m) for m in missing):
         text += ("; the actuator-point inputs come from a flow unit: add a [flow] table, or run "
