@@ -36,17 +36,19 @@ def _start_cli_run(fmu_dir: Path, out: Path) -> subprocess.Popen:
 
 
 def _wait_until_stepping(proc: subprocess.Popen, folder: Path, timeout: float = 60.0) -> None:
-    """Wait until the run wrote its first run.json, then 2.5 s more: the BEM units
-    initialise in well under a second, so the run is stepping (~50 s simulated)."""
+    """Wait until the run's run.json reports simulated time (its heartbeat, every 5 s, does
+    once the run steps)."""
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
         assert proc.poll() is None, proc.communicate()
-        if (folder / "run.json").is_file():
-            time.sleep(2.5)
-            return
+        try:
+            if json.loads((folder / "run.json").read_text()).get("simulated_time_s", 0) > 0:
+                return
+        except (OSError, ValueError):
+            pass
         time.sleep(0.05)
     proc.kill()
-    raise AssertionError("the run never wrote run.json")
+    raise AssertionError("the run never reported simulated time")
 
 
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])

@@ -130,22 +130,28 @@ from helix_cosim.study.runner import run_study
 s = StudySettings(resolution="tiny", spin_up=2.0, averaging=400.0, base_step=0.4,
                   flow_rate=2, record_interval=0.4)
 runs = [r for r in study_runs(s, cases=("greedy",), sets=("caseII",)) if r.layout == "1T"]
-run_study(runs, Path(sys.argv[1]), Path(sys.argv[2]), workers=1, freeze_code=False)
+try:
+    run_study(runs, Path(sys.argv[1]), Path(sys.argv[2]), workers=1, freeze_code=False)
+except KeyboardInterrupt as exc:  # the study's StudyInterrupted, as helix-cosim study does
+    print(exc)
+    sys.exit(exc.exit_code)
 """
 
 
 def _start_study(root: Path, fmu_dir: Path) -> tuple[subprocess.Popen, Path]:
     """A study of one long tiny run in its own process; returns it and, once the run's
-    process is stepping, its partial folder."""
+    process reports simulated time (its heartbeat does every 5 s), its partial folder."""
     proc = subprocess.Popen([sys.executable, "-c", STUDY_SCRIPT, str(root), str(fmu_dir)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     t_end = time.monotonic() + 120.0
     while time.monotonic() < t_end:
         assert proc.poll() is None, proc.communicate()[0]
-        found = list((root / "runs" / ".partial").glob("*/run.json"))
-        if found:
-            time.sleep(1.0)
-            return proc, found[0].parent
+        for path in (root / "runs" / ".partial").glob("*/run.json"):
+            try:
+                if json.loads(path.read_text()).get("simulated_time_s", 0) > 0:
+                    return proc, path.parent
+            except ValueError:  # being replaced
+                pass
         time.sleep(0.1)
     proc.kill()
     raise AssertionError("the study's run never started")
@@ -185,7 +191,8 @@ def test_an_interrupted_first_invocation_leaves_study_json(
 ) -> None:
     proc, partial = _start_study(tmp_path, fmu_dir)
     proc.send_signal(signal.SIGTERM)
-    proc.communicate(timeout=60)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "interrupted by SIGTERM" in out, out
     study = json.loads((tmp_path / "study.json").read_text())
     assert study["invocations"][-1]["interrupted"] is True
     assert study["run_folders"] == [partial.name]

@@ -9,10 +9,10 @@ renames that folder into place when it ends, so the folder never mixes two runs'
 * ``timeseries.nc`` - every connected signal and every requested output, with units;
 * ``run.json`` - status ("running", "completed", "failed", "interrupted"), error message,
   package version, FMU paths and GUIDs, wall time per unit, the resolved scenario; while
-  running it is rewritten every ``RUN_JSON_REFRESH_S`` with the simulated and wall time so
-  far (the study scheduler reads it for its ETA) and every ``HEARTBEAT_S`` with a heartbeat
-  (``heartbeat``, ``pid``, ``host``): :func:`run_state` calls a "running" run whose writer is
-  gone "stale";
+  running it is rewritten every ``RUN_JSON_REFRESH_S`` and every ``HEARTBEAT_S`` (from a
+  thread) with the simulated and wall time so far (the study scheduler reads it for its ETA)
+  and a heartbeat (``heartbeat``, ``pid``, ``host``): :func:`run_state` calls a "running"
+  run whose writer is gone "stale";
 * ``summary.json`` - per turbine mean power, thrust and their variance, pitch activity;
 * ``SystemStructure.ssd`` - the wired system as SSP;
 * ``scenario.toml`` - a copy of the input file.
@@ -145,13 +145,20 @@ class RunFile:
         self.info.update(pid=os.getpid(), host=socket.gethostname(),
                          heartbeat_interval_s=HEARTBEAT_S)
         self.error: OSError | None = None
+        self._progress: tuple[float, float] | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
+    def note_progress(self, simulated: float, wall: float) -> None:
+        """Simulated and wall time so far [s], reported by the next write (no file access)."""
+        self._progress = (simulated, wall)
+
     def update(self, **fields: Any) -> None:
-        """Merge ``fields`` into the record and rewrite the file."""
+        """Merge the progress noted and ``fields`` into the record and rewrite the file."""
         with self._lock:
+            if self._progress is not None:
+                self.info["simulated_time_s"], self.info["wall_time_s"] = self._progress
             self.info.update(fields)
             self.info["heartbeat"] = _time.time()
             tmp = self.path.with_name("run.json.tmp")
@@ -316,6 +323,7 @@ def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
         if bar is not None and (n % 20 == 19 or n == n_steps - 1):
             bar.update(n + 1 - bar.n)
             bar.set_postfix_str(f"t={master.time:.0f}s", refresh=False)
+        run_file.note_progress(master.time, _time.perf_counter() - wall0)
         if run_file.error is not None:
             raise run_file.error
         stop.check(master.time)
@@ -491,20 +499,18 @@ def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None 
             result = run_system(system, staging, progress=progress)
         except BaseException:
             if (staging / "run.json").is_file():  # it ran: the partial results replace
-                _publish_or_keep(staging, final)
+                try:
+                    _publish(staging, final)
+                except OSError:  # they stay in staging, which the error names
+                    pass
             else:  # it never started: the old results stay as they were
                 shutil.rmtree(staging, ignore_errors=True)
             raise
-        _publish_or_keep(staging, final)
+        try:
+            _publish(staging, final)
+        except OSError as exc:
+            raise ResultsWriteError(scenario.simulation.stop_time, "cannot move the results "
+                                    f"from {staging} to {final}: {exc.strerror or exc}; they "
+                                    f"stay in {staging}") from None
     result.folder = final
     return result
-
-
-def _publish_or_keep(staging: Path, final: Path) -> None:
-    """Publish; when the output folder refuses the rename the results stay in ``staging``
-    (raises ResultsFolderError naming both)."""
-    try:
-        _publish(staging, final)
-    except OSError as exc:
-        raise ResultsFolderError(f"cannot move the results from {staging} to {final}: "
-                                 f"{exc.strerror or exc}; they stay in {staging}") from None

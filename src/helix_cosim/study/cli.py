@@ -125,7 +125,7 @@ def _input_error(args: argparse.Namespace) -> str | None:
 
 def cmd_study(args: argparse.Namespace) -> int:
     from helix_cosim.study.report import analyze_study
-    from helix_cosim.study.runner import STUDY_FILE, StudyBusy, run_study
+    from helix_cosim.study.runner import STUDY_FILE, StudyBusy, StudyInterrupted, run_study
 
     problem = _input_error(args)
     if problem is not None:
@@ -159,6 +159,9 @@ def cmd_study(args: argparse.Namespace) -> int:
         except (StudyBusy, ValueError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        except StudyInterrupted as exc:
+            print(f"study {exc} (finished runs kept; run again to resume)", file=sys.stderr)
+            return exc.exit_code
         print(f"simulations: {(time.perf_counter() - t0) / 60:.1f} min wall")
         failed = [o for o in outcomes if o.status == "failed"]
         if failed:

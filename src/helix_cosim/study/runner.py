@@ -66,6 +66,15 @@ class StudyBusy(RuntimeError):
     """Another study process holds the study folder's lock."""
 
 
+class StudyInterrupted(KeyboardInterrupt):
+    """The study stopped on SIGINT or SIGTERM (its runs stopped, study.json written);
+    ``exit_code`` is 128 + the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        self.exit_code = 128 + signum
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+
 def available_cores() -> int:
     """Cores this process may use (affinity mask where the OS has one)."""
     try:
@@ -478,7 +487,8 @@ def run_study(
             copy compiles the LES kernels once, ~40 s).
         log: progress messages.
     Returns the outcome of every run, in completion order. Raises StudyBusy when another
-    study holds ``root``, ValueError for bad arguments.
+    study holds ``root``, ValueError for bad arguments, StudyInterrupted after SIGINT or
+    SIGTERM (study.json records the invocation).
     """
     if not runs:
         raise ValueError("runs is empty: nothing to simulate")
@@ -533,7 +543,7 @@ def _run_locked(
     next_progress = time.perf_counter() + PROGRESS_SECONDS
 
     def _terminate(signum: int, frame: Any) -> None:  # SIGTERM: stop like Ctrl-C
-        raise KeyboardInterrupt(f"signal {signum}")
+        raise StudyInterrupted(signum)
 
     previous = signal.signal(signal.SIGTERM, _terminate)
     interrupted = True
@@ -554,6 +564,10 @@ def _run_locked(
                 log(progress.line({a.run.run_id: _run_progress(a, root) for a in active}))
                 next_progress = time.perf_counter() + PROGRESS_SECONDS
         interrupted = False
+    except StudyInterrupted:
+        raise
+    except KeyboardInterrupt:
+        raise StudyInterrupted(signal.SIGINT) from None
     finally:  # interrupted: stop the runs still going; their partial folders are redone
         signal.signal(signal.SIGTERM, previous)
         _stop(active)
