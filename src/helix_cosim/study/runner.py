@@ -410,6 +410,20 @@ def _update_study_file(
     os.replace(tmp, path)
 
 
+def _run_folders(base: Path, run_id: str) -> list[str]:
+    """Folders in ``base`` of run ``run_id`` under any identity: ``<run id>-<hash>``, and
+    ``<run id>`` of a study version before the hashed folders."""
+    if not base.is_dir():
+        return []
+    return sorted(
+        p.name
+        for p in base.iterdir()
+        if p.is_dir()
+        and (p.name == run_id
+             or (p.name.startswith(run_id + "-") and p.name[len(run_id) + 1 :].isalnum()))
+    )
+
+
 def _plan(runs: Sequence[RunSpec], root: Path, digest: str) -> tuple[list[RunSpec], list[str]]:
     """The runs to compute and one line per run: what is reused, what will be computed and
     why (never run, an incomplete attempt, other settings whose runs are kept)."""
@@ -422,8 +436,7 @@ def _plan(runs: Sequence[RunSpec], root: Path, digest: str) -> tuple[list[RunSpe
             lines.append(f"  reuse   {name}")
             continue
         todo.append(r)
-        others = sorted(p.name for p in base.glob(f"{r.run_id}-*")
-                        if p.name != name and p.name[len(r.run_id) + 1 :].isalnum())
+        others = [n for n in _run_folders(base, r.run_id) if n != name]
         if (base / name).exists():
             why = f"the previous attempt is incomplete: {problem}"
         elif others:
