@@ -4,7 +4,7 @@ The greedy controller FMU and the turbine FMU in ``bem`` mode, uniform wind, 160
 40 s are averaged and compared with the reference curve (shared/reference/dtu10mw,
 operating_curve.csv: DTU report and HAWCStab2). Nothing is tuned to these numbers; the
 tolerances are what the model reaches (docs/turbine.md explains the ~2 % low rotor speed: the
-DTU controller's K_opt with our Cp curve gives a tip-speed ratio of 7.34 against 7.5).
+DTU controller's K_opt with our Cp curve gives a tip-speed ratio of 7.36 against 7.5).
 """
 
 from __future__ import annotations
@@ -25,7 +25,10 @@ RPM = 2 * math.pi / 60
 
 # wind speed [m/s]: (rotor speed, aero power, thrust) relative tolerances
 TOLERANCES = {
-    6.0: (0.005, 0.08, 0.06),  # region 1.5: 6 rpm held; the reference pitches to 0.8 deg
+    # region 1.5: 6 rpm held at fine pitch 0; the reference pitches to 0.8 deg (our rotor's best
+    # pitch there is 2 deg, tip-speed ratio 9.3, Buhl's high-induction region): measured power
+    # -7.2 % (report) and -8.1 % (HS2) with the DTU HAWC2 blade planform (docs/turbine.md)
+    6.0: (0.005, 0.09, 0.06),
     8.0: (0.03, 0.03, 0.05),
     10.0: (0.03, 0.03, 0.05),
     11.0: (0.03, 0.03, 0.05),

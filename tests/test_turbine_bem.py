@@ -52,8 +52,8 @@ def test_regions_and_rotor_speed(curve):
     err = rel(rpm, oc["rotor_speed_rpm_hs2"])
     # Region 1.5: held at min speed (0.628 rad/s in the data = 5.997 rpm vs HS2's 6.000).
     assert np.all(np.abs(err[:2]) < 1e-3)
-    # Region 2: k_opt w^2 balance. Measured -2.1 %: the DTU controller's k_opt implies a
-    # design tip-speed ratio of 7.34 with our Cp, HS2 ran at opt_lambda 7.5.
+    # Region 2: k_opt w^2 balance. Measured -1.9 to -2.0 %: the DTU controller's k_opt implies
+    # a tip-speed ratio of 7.36 with our Cp, HS2 ran at opt_lambda 7.5.
     assert np.all(np.abs(err[2:]) < 0.025)
 
 
@@ -62,46 +62,52 @@ def test_aero_power_against_both_references(curve):
     power_kw = np.array([p.aero_power for p in pts]) / 1e3
     err_report = rel(power_kw, oc["power_kW_report"])
     err_hs2 = rel(power_kw, oc["aero_power_kW_hs2"])
-    # Measured: report -3.3 % (6 m/s), -1.3 % (7), -0.5 % (8-11); HS2 -4.2, -2.1, -1.3..-1.6 %.
-    assert np.all(np.abs(err_report[2:]) < 0.01)
-    assert np.all(np.abs(err_report[:2]) < 0.04)
-    assert np.all(np.abs(err_hs2[2:]) < 0.02)
-    assert np.all(np.abs(err_hs2[:2]) < 0.05)
+    # Measured: report -4.0 % (6 m/s), -1.5 % (7), +0.1 % (8-11); HS2 -5.0, -2.3, -0.7..-1.0 %.
+    # 6-7 m/s is region 1.5 (tip-speed ratio 9.3 and 8.0) at HS2's pitch (0.79 deg at 6 m/s,
+    # chosen for the flexible, coned, prebent rotor); our rigid rotor's best pitch there is
+    # 2.0 deg (then -2.3 % vs HS2), so those two points get the wider tolerance.
+    assert np.all(np.abs(err_report[2:]) < 0.005)
+    assert np.all(np.abs(err_report[:2]) < 0.045)
+    assert np.all(np.abs(err_hs2[2:]) < 0.015)
+    assert np.all(np.abs(err_hs2[:2]) < 0.055)
 
 
 def test_thrust_against_both_references(curve):
     oc, pts = curve
     thrust_kn = np.array([p.thrust for p in pts]) / 1e3
-    # Measured: report -2.3..-4.2 %, HS2 -2.7..-4.7 % (rigid rotor without tilt/cone/prebend).
-    assert np.all(np.abs(rel(thrust_kn, oc["thrust_kN_report"])) < 0.045)
-    assert np.all(np.abs(rel(thrust_kn, oc["aero_thrust_kN_hs2"])) < 0.05)
+    # Measured: report -0.7..-1.5 %, HS2 -0.9..-2.0 % (rigid rotor without tilt/cone/prebend).
+    assert np.all(np.abs(rel(thrust_kn, oc["thrust_kN_report"])) < 0.025)
+    assert np.all(np.abs(rel(thrust_kn, oc["aero_thrust_kN_hs2"])) < 0.03)
 
 
 def test_design_point_coefficients(rotor):
     # DTU report region 2: Cp 0.476, Ct 0.814 at the design tip-speed ratio 7.5, pitch 0.
     cp, ct = rotor.coefficients(7.5, 0.0)
-    assert cp == pytest.approx(0.476, rel=0.01)  # measured -0.4 %
-    assert ct == pytest.approx(0.814, rel=0.03)  # measured -2.6 %
+    assert cp == pytest.approx(0.476, rel=0.005)  # measured +0.03 %
+    assert ct == pytest.approx(0.814, rel=0.01)  # measured -0.1 %
 
 
 # Secondary check (different blade model: the OpenFAST blade and polars through CCBlade):
 # NREL/ROSCO Tune_Cases/Cp_Ct_Cq.DTU10MW.txt @ 9646dbda, via shared/reference cp_ct_cq_surface.
-CCBLADE = [  # tsr, pitch_deg, cp, ct
-    (6.0, 0.0, 0.425794, 0.628074),
-    (6.0, 2.0, 0.410179, 0.573146),
-    (7.5, 0.0, 0.469147, 0.771029),
-    (7.5, 2.0, 0.457140, 0.686699),
-    (9.0, 0.0, 0.452860, 0.878202),
-    (9.0, 2.0, 0.465603, 0.774059),
+# Its thrust is 5 % below the DTU report's at the design point (Ct 0.771 vs 0.814; ours 0.813)
+# and its Cp 1.5 % lower (tilt 5 deg and cone 2.5 deg in CCBlade: -1.1 %), so levels are only
+# checked loosely here; the pitch sensitivity, which does agree, is tested in
+# test_turbine_pitch_sensitivity.py. Tolerances: measured +- about 1 point.
+CCBLADE = [  # tsr, pitch_deg, cp, ct, cp tolerance, ct tolerance (measured Cp, Ct error)
+    (6.0, 0.0, 0.425794, 0.628074, 0.07, 0.085),  # +6.0 %, +7.3 %
+    (6.0, 2.0, 0.410179, 0.573146, 0.055, 0.075),  # +4.6 %, +6.2 %
+    (7.5, 0.0, 0.469147, 0.771029, 0.025, 0.065),  # +1.5 %, +5.5 %
+    (7.5, 2.0, 0.457140, 0.686699, 0.025, 0.055),  # +1.4 %, +4.6 %
+    (9.0, 0.0, 0.452860, 0.878202, 0.035, 0.055),  # -2.5 %, +4.7 %
+    (9.0, 2.0, 0.465603, 0.774059, 0.015, 0.05),  # -0.6 %, +4.2 %
 ]
 
 
-@pytest.mark.parametrize(("tsr", "pitch_deg", "cp_ref", "ct_ref"), CCBLADE)
-def test_against_ccblade_surface(rotor, tsr, pitch_deg, cp_ref, ct_ref):
+@pytest.mark.parametrize(("tsr", "pitch_deg", "cp_ref", "ct_ref", "cp_tol", "ct_tol"), CCBLADE)
+def test_against_ccblade_surface(rotor, tsr, pitch_deg, cp_ref, ct_ref, cp_tol, ct_tol):
     cp, ct = rotor.coefficients(tsr, math.radians(pitch_deg))
-    # Measured within 3.6 % (Cp) and 3.5 % (Ct).
-    assert cp == pytest.approx(cp_ref, rel=0.04)
-    assert ct == pytest.approx(ct_ref, rel=0.04)
+    assert cp == pytest.approx(cp_ref, rel=cp_tol)
+    assert ct == pytest.approx(ct_ref, rel=ct_tol)
 
 
 def test_power_coefficient_below_betz(rotor):

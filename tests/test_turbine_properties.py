@@ -65,8 +65,9 @@ def test_unknown_turbine_lists_available():
 
 def test_blade_and_polars(props):
     b = props.blade
-    assert b.radius.size == 37 and np.all(np.diff(b.radius) > 0)
-    assert b.radius[0] > props.root_radius and b.radius[-1] < props.tip_radius
+    # DTU HAWC2 blade axis: 40 stations from the root (2.8 m) to the tip (89.166 m).
+    assert b.radius.size == 40 and np.all(np.diff(b.radius) > 0)
+    assert b.radius[0] == props.root_radius and 89.1 < b.radius[-1] <= props.tip_radius
     assert not b.chord.flags.writeable
     assert [p.name for p in props.polars][0] == "FFA_W3_241"
     cyl = props.polar("Cylinder")

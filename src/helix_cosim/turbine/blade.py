@@ -1,12 +1,12 @@
 """Blade elements for the aerodynamic integration and polars blended by relative thickness.
 
-Blade stations: the 37 data stations (4.8-88.5 m) do not reach the root (2.8 m) or the tip
-(89.2 m) and are unevenly spaced, so the elements are a resampling: ``n`` elements between
-root and tip with cosine-spaced edges (clustered at root and tip, where the Prandtl factors
-change fastest) and the midpoint rule. Chord, twist and thickness are interpolated linearly in
-radius between the stations and held constant beyond the first/last one (the chord beyond
-88.546 m is the constant 1.1384 m of the four outermost stations; the tip-loss factor takes the
-load to zero there anyway).
+Blade stations: the 40 data stations of the DTU HAWC2 blade axis (2.8-89.166 m, see
+data/dtu10mw/PROVENANCE.md) are unevenly spaced, so the elements are a resampling: ``n``
+elements between root and tip with cosine-spaced edges (clustered at root and tip, where the
+Prandtl factors change fastest) and the midpoint rule. Chord, twist and thickness are
+interpolated linearly in radius between the stations and held constant beyond the last one
+(the 0.034 m between the blade's 89.166 m and the rotor's tip radius 89.2 m keeps the tip
+chord 0.6 m; the tip-loss factor takes the load to zero there anyway).
 
 Polar blending: the coefficients of an element with relative thickness t are interpolated
 linearly in t between the two airfoils whose thickness brackets t (the usual practice of
