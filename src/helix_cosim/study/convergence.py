@@ -17,6 +17,7 @@ regenerated from them alone.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Callable
@@ -160,19 +161,36 @@ def collect(root: Path, records: Path, levels: tuple[str, ...] = LEVELS,
             "cells": grid.n_cells, "grid_shape": list(grid.shape),
             "x_rotor": FIRST_ROTOR_X_D * ROTOR_DIAMETER, "diameter": ROTOR_DIAMETER,
         }  # fmt: skip
-        for folder in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+        latest: dict[str, tuple[float, Path, dict[str, Any]]] = {}
+        for folder in (p for p in runs_dir.iterdir() if p.is_dir()):
             try:
                 case = json.loads((folder / "case.json").read_text())
-                if case.get("status") != "completed":
-                    continue
             except (OSError, ValueError):
+                continue  # .partial, .failed, .tmp or a folder being written
+            if case.get("status") != "completed":
                 continue
-            target = Path(records) / level / f"{case['run_id']}.json"
+            stamp = (folder / "case.json").stat().st_mtime
+            if case["run_id"] not in latest or stamp > latest[case["run_id"]][0]:
+                latest[case["run_id"]] = (stamp, folder, case)  # newest of a run's identities
+        for run_id, (_, folder, case) in sorted(latest.items()):
+            target = Path(records) / level / f"{run_id}.json"
             if target.is_file() and json.loads(target.read_text()).get("hash") == case["hash"]:
                 continue
-            written.append(write_compact(folder, Path(records) / level, extra))
-            log(f"convergence: record {level}/{case['run_id']}")
+            code = results_root(root, level) / f"fmus_{case['identity']['fmu_digest']}" / "code"
+            extra_run = {**extra, "code_digest": code_digest(code) if code.is_dir() else None}
+            written.append(write_compact(folder, Path(records) / level, extra_run))
+            log(f"convergence: record {level}/{run_id}")
     return written
+
+
+def code_digest(code_dir: Path) -> str:
+    """SHA-256 (16 hex digits) of the simulation code's Python sources (names and bytes),
+    the same for every build of the same sources (unlike the FMU archives' digest)."""
+    h = hashlib.sha256()
+    for f in sorted(Path(code_dir).rglob("*.py")):
+        h.update(f.relative_to(code_dir).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def done_keys(records: Path) -> set[str]:
