@@ -106,3 +106,29 @@ def test_validate_refuses_a_name_that_is_not_plain(
     assert cli.main(["validate", str(path), "--fmu-dir", str(fmu_dir)]) == 2
     err = capsys.readouterr().err
     assert "dots.toml" in err and "plain folder name" in err
+
+
+@pytest.mark.parametrize("exchange", [True, False])
+def test_publish_replaces_the_old_folder_whole(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, exchange: bool
+) -> None:
+    """With renameat2 (Linux) the old and new folder swap in one step; the fallback renames
+    twice. Either way only the new run's files are left."""
+    staging, final = tmp_path / ".r.running", tmp_path / "r"
+    for folder, text in ((staging, "new"), (final, "old")):
+        (folder / "flow").mkdir(parents=True)
+        (folder / "run.json").write_text(text)
+    (final / "flow" / "flow_means.nc").write_text("old")
+    used: list[bool] = []
+    real = cosim_runner._exchange
+
+    def spy(a: Path, b: Path) -> bool:
+        used.append(real(a, b) if exchange else False)
+        return used[-1]
+
+    monkeypatch.setattr(cosim_runner, "_exchange", spy)
+    cosim_runner._publish(staging, final)
+    assert used == [exchange]
+    assert (final / "run.json").read_text() == "new"
+    assert list((final / "flow").iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]

@@ -24,6 +24,7 @@ exits 130 or 143).
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import math
@@ -31,6 +32,7 @@ import os
 import shutil
 import signal
 import socket
+import sys
 import threading
 import time as _time
 from collections.abc import Callable, Iterator
@@ -469,14 +471,40 @@ def _prepare_staging(output_dir: Path, name: str, overwrite: bool) -> Path:
     return staging
 
 
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two folders in one step (Linux renameat2 RENAME_EXCHANGE); False where the
+    system cannot (then nothing moved)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    renameat2 = getattr(libc, "renameat2", None)
+    if renameat2 is None:
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):  # kernel or file system lacks it
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
 def _publish(staging: Path, final: Path) -> None:
-    """Move the finished staging folder to ``final``, replacing what was there whole."""
-    old = final.with_name(f".{final.name}.old")
+    """Move the finished staging folder to ``final``, replacing what was there whole: an
+    existing ``final`` is swapped with the staging folder in one step (readers see the old
+    run or the new one, never neither), then the old run is removed."""
     if final.exists():
-        shutil.rmtree(old, ignore_errors=True)
+        if _exchange(staging, final):
+            shutil.rmtree(staging)
+            return
+        old = final.with_name(f".{final.name}.old")
         os.replace(final, old)
+        os.replace(staging, final)
+        shutil.rmtree(old)
+        return
     os.replace(staging, final)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None = None,
