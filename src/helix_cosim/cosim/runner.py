@@ -376,7 +376,6 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
     what it could."""
     scenario = system.scenario
     sim = scenario.simulation
-    _write_inputs(system, folder)
     n_steps = int(round(sim.stop_time / sim.base_step))
     rec_every = int(round(sim.record_interval / sim.base_step))
     master = Master(system)
@@ -386,7 +385,11 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
         recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
 
     run_file = RunFile(folder, _run_info(system))
-    run_file.update()
+    try:
+        _write_inputs(system, folder)
+        run_file.update()
+    except OSError as exc:  # nothing ran
+        raise _write_failure(folder, recorder, 0.0, exc) from None
     run_file.start_heartbeat()
     wall0 = _time.perf_counter()
     bar = _progress(n_steps, sim.progress if progress is None else progress, scenario.name)
