@@ -25,7 +25,7 @@ $(FMU_STAMP): $(STAMP) $(SOURCES) $(PARAMS)
 	@touch $(FMU_STAMP)
 
 test: $(FMU_STAMP)
-	$(VENV)/bin/ruff check src tests orchestrator benchmarks
+	$(VENV)/bin/ruff check src tests orchestrator benchmarks tools
 	HELIX_COSIM_FMU_DIR=$(abspath $(FMU_DIR)) OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 demo: $(FMU_STAMP)
@@ -36,7 +36,7 @@ study: $(FMU_STAMP)
 	OPENBLAS_NUM_THREADS=1 $(PY) -m helix_cosim.cli study --fmu-dir $(FMU_DIR) $(STUDY_ARGS)
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests orchestrator benchmarks
+	$(VENV)/bin/ruff check src tests orchestrator benchmarks tools
 
 bench: $(FMU_STAMP)
 	OPENBLAS_NUM_THREADS=1 $(PY) benchmarks/cosim_overhead.py

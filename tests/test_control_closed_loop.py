@@ -2,10 +2,11 @@
 
 Stand-in plant, independent of the turbine package:
     J d(omega)/dt = Q_aero - G Q_gen,  Q_aero = 0.5 rho pi R^2 U^3 Cp(lambda, theta) / omega
-with Cp from the ROSCO/CCBlade surface of the DTU 10 MW (shared/reference/dtu10mw/
-cp_ct_cq_surface.csv), J the total drivetrain inertia on the LSS (turbine.json,
-drivetrain_inertia_total_LSS) and the DTU pitch actuator as a linear second-order servo
-(1 Hz, damping 0.7; turbine.json pitch_actuator), discretised exactly (zero-order hold).
+with Cp from the ROSCO/CCBlade surface of the DTU 10 MW (package data
+data/dtu10mw/cp_ct_cq_surface.csv, see PROVENANCE.md there), J the total drivetrain inertia
+on the LSS (turbine.toml drivetrain_inertia) and the DTU pitch actuator as a linear
+second-order servo (1 Hz, damping 0.7; turbine.toml [pitch_actuator]), discretised exactly
+(zero-order hold).
 Results are compared with the reference operating curve (operating_curve.csv, HAWCStab2
 columns), which comes from a different aerodynamic model.
 """
@@ -13,9 +14,10 @@ columns), which comes from a different aerodynamic model.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Callable
-from pathlib import Path
+from importlib import resources
 
 import numpy as np
 import pytest
@@ -30,31 +32,23 @@ from helix_cosim.control import (
     WindTurbineController,
 )
 
-# The package's own data copy first, the shared reference set as a fallback.
-DATA_DIRS = (
-    Path(__file__).resolve().parents[1] / "src" / "helix_cosim" / "data" / "dtu10mw",
-    Path("/work/shared/reference/dtu10mw"),
-)
+
+def reference_rows(name: str) -> list[dict[str, str]]:
+    """Rows of a reference table shipped with the package (data/dtu10mw/PROVENANCE.md)."""
+    text = resources.files("helix_cosim").joinpath("data", "dtu10mw", name).read_text("utf-8")
+    return list(csv.DictReader(io.StringIO(text)))
 
 
-def reference_file(name: str) -> Path:
-    for directory in DATA_DIRS:
-        if (directory / name).exists():
-            return directory / name
-    raise FileNotFoundError(f"reference data {name!r} not found in {[str(d) for d in DATA_DIRS]}")
-
-
-RHO = 1.225  # kg/m^3, DTU's usual value (README: not stated in the sources)
+RHO = 1.225  # kg/m^3, DTU's usual value (turbine.toml air_density: not stated in the sources)
 RADIUS = 178.3 / 2.0  # m
-INERTIA = 160099282.208  # kg m^2, drivetrain_inertia_total_LSS
+INERTIA = 160099282.208  # kg m^2, turbine.toml drivetrain_inertia (total, on the LSS)
 ACTUATOR_FREQUENCY = 1.0  # Hz
 ACTUATOR_DAMPING = 0.7
 DT = 0.05  # s, controller and plant step
 
 
 def _read_csv(name: str) -> dict[str, np.ndarray]:
-    with open(reference_file(name), newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = reference_rows(name)
     return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
 
 

@@ -43,7 +43,7 @@ def test_scalar_sample_returns_floats():
 
 
 def test_forward_matches_the_method_equations_directly():
-    """Written out per blade as in HELIX_METHOD.md, for one sample."""
+    """Written out per blade as in docs/method.md (Coleman transform), for one sample."""
     m = np.array([3.0e6, -1.0e6, 0.5e6])
     psi1 = 0.7
     psi = [psi1 + b * 2.0 * math.pi / 3.0 for b in range(3)]

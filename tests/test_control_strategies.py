@@ -25,7 +25,7 @@ A = math.radians(4.0)
 
 
 def test_excitation_frequency_of_the_study():
-    """St 0.25, 9 m/s, D 178.3 m: f_e = 0.0126 Hz (HELIX_METHOD.md), period about 80 s."""
+    """St 0.25, 9 m/s, D 178.3 m: f_e = 0.0126 Hz (docs/method.md), period about 80 s."""
     fe = excitation_frequency(0.25, 9.0, 178.3)
     assert fe == pytest.approx(0.25 * 9.0 / 178.3)
     assert fe == pytest.approx(0.0126, abs=5e-5)

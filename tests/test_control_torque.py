@@ -3,26 +3,20 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
-from pathlib import Path
+from importlib import resources
 
 import numpy as np
 import pytest
 
 from helix_cosim.control import ControllerConfig, GeneratorTorqueLaw
 
-# The package's own data copy first, the shared reference set as a fallback.
-DATA_DIRS = (
-    Path(__file__).resolve().parents[1] / "src" / "helix_cosim" / "data" / "dtu10mw",
-    Path("/work/shared/reference/dtu10mw"),
-)
 
-
-def reference_file(name: str) -> Path:
-    for directory in DATA_DIRS:
-        if (directory / name).exists():
-            return directory / name
-    raise FileNotFoundError(f"reference data {name!r} not found in {[str(d) for d in DATA_DIRS]}")
+def reference_rows(name: str) -> list[dict[str, str]]:
+    """Rows of a reference table shipped with the package (data/dtu10mw/PROVENANCE.md)."""
+    text = resources.files("helix_cosim").joinpath("data", "dtu10mw", name).read_text("utf-8")
+    return list(csv.DictReader(io.StringIO(text)))
 
 
 @pytest.fixture
@@ -50,8 +44,7 @@ def test_region2_steady_torque_is_k_omega_squared(law, omega_rot):
 def test_region3_constant_electrical_power_matches_reference_curve(law):
     """Above rated: eta Q omega = 10 MW, so shaft power 10 MW / 0.94 = 10.638 MW, the mean
     aerodynamic power of the HAWCStab2 reference curve at 12-25 m/s."""
-    with open(reference_file("operating_curve.csv"), newline="") as handle:
-        rows = [r for r in csv.DictReader(handle) if float(r["wind_speed_mps"]) >= 12.0]
+    rows = [r for r in reference_rows("operating_curve.csv") if float(r["wind_speed_mps"]) >= 12.0]
     reference_power = np.mean([float(r["aero_power_kW_hs2"]) * 1e3 for r in rows])
     for omega_gen in (48.0, 50.265, 53.0):
         law.reset(omega_gen)

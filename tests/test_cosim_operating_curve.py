@@ -1,10 +1,11 @@
 """Closed loop through the FMUs against the reference operating curve (DTU 10 MW).
 
 The greedy controller FMU and the turbine FMU in ``bem`` mode, uniform wind, 160 s; the last
-40 s are averaged and compared with the reference curve (shared/reference/dtu10mw,
-operating_curve.csv: DTU report and HAWCStab2). Nothing is tuned to these numbers; the
-tolerances are what the model reaches (docs/turbine.md explains the ~2 % low rotor speed: the
-DTU controller's K_opt with our Cp curve gives a tip-speed ratio of 7.36 against 7.5).
+40 s are averaged and compared with the reference curve (package data
+data/dtu10mw/operating_curve.csv: DTU report and HAWCStab2, see PROVENANCE.md there). Nothing
+is tuned to these numbers; the tolerances are what the model reaches (docs/turbine.md explains
+the ~2 % low rotor speed: the DTU controller's K_opt with our Cp curve gives a tip-speed ratio
+of 7.36 against 7.5).
 """
 
 from __future__ import annotations

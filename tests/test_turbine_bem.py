@@ -88,7 +88,7 @@ def test_design_point_coefficients(rotor):
 
 
 # Secondary check (different blade model: the OpenFAST blade and polars through CCBlade):
-# NREL/ROSCO Tune_Cases/Cp_Ct_Cq.DTU10MW.txt @ 9646dbda, via shared/reference cp_ct_cq_surface.
+# NREL/ROSCO Tune_Cases/Cp_Ct_Cq.DTU10MW.txt @ 9646dbda (package data cp_ct_cq_surface.csv).
 # Its thrust is 5 % below the DTU report's at the design point (Ct 0.771 vs 0.814; ours 0.813)
 # and its Cp 1.5 % lower (tilt 5 deg and cone 2.5 deg in CCBlade: -1.1 %), so levels are only
 # checked loosely here; the pitch sensitivity, which does agree, is tested in

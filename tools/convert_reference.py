@@ -1,10 +1,17 @@
 """One-off conversion of the DTU 10 MW reference tables into the package's own CSV format.
 
-Run once by a developer (the results are committed as package data; the package never reads the
-reference folder at run time):
+A developer tool, not part of the runtime package (neither ``helix_cosim`` nor the FMUs import
+it): its output is committed as package data in ``src/helix_cosim/data/dtu10mw``, and the
+package never reads the input tables. Run from the repository root:
 
-    python -m helix_cosim.turbine.convert_reference /work/shared/reference/dtu10mw \
-        src/helix_cosim/data/dtu10mw [DTU_10MW_RWT_blade_axis_prebend.dat]
+    python tools/convert_reference.py REF_DIR src/helix_cosim/data/dtu10mw [BLADE_AXIS]
+
+``REF_DIR`` holds the collected public tables, each already reduced to CSV: ``blade.csv``
+(SOWFA planform: ``radius_m, chord_m, twist_deg, rel_thickness, airfoil_name``),
+``polar_<name>.csv`` (``alpha_deg, cl, cd``) for the names in :data:`POLAR_NAMES`, and
+``operating_curve.csv``; ``BLADE_AXIS`` is the DTU HAWC2 model's
+``DTU_10MW_RWT_blade_axis_prebend.dat``. Where each of them comes from (repository, path,
+commit) is in ``src/helix_cosim/data/dtu10mw/PROVENANCE.md``.
 
 What it does (see data/dtu10mw/PROVENANCE.md): every polar keeps its three columns with numbers
 re-printed as plain decimals; operating_curve.csv is copied with its columns unchanged.
@@ -109,6 +116,6 @@ def convert(reference_dir: Path, out_dir: Path, blade_axis_file: Path | None = N
 if __name__ == "__main__":  # pragma: no cover
     if len(sys.argv) not in (3, 4):
         raise SystemExit(
-            "usage: python -m helix_cosim.turbine.convert_reference REF_DIR OUT_DIR [BLADE_AXIS]"
+            "usage: python tools/convert_reference.py REF_DIR OUT_DIR [BLADE_AXIS]"
         )
     convert(Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]) if len(sys.argv) == 4 else None)

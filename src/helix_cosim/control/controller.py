@@ -37,7 +37,8 @@ from helix_cosim.control.torque import GeneratorTorqueLaw
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 
-# DTU 10 MW numbers (shared/reference/dtu10mw/turbine.json; source keys in brackets).
+# DTU 10 MW numbers; source keys in brackets name the files under [sources] of
+# data/dtu10mw/turbine.toml (docs/control.md).
 DTU_GEARBOX_RATIO = 50.0  # [sowfa] GBRatio
 DTU_K_OPT_LSS = 13013100.0  # N m/(rad/s)^2 [hawc2_v9] dtu_we_controller K_opt
 DTU_RATED_POWER = 10.0e6  # W electrical [hawc2_v9]

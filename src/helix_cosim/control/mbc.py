@@ -1,6 +1,6 @@
 """Multi-blade coordinate (Coleman) transform for a three-bladed rotor.
 
-Conventions (docs/interfaces.md, HELIX_METHOD.md): azimuth psi = 0 is blade 1 pointing up and
+Conventions (docs/interfaces.md, docs/method.md): azimuth psi = 0 is blade 1 pointing up and
 increases in the direction of rotation; blade b has psi_b = psi_1 + (b - 1) 2 pi / 3.
 
 Forward (rotating frame -> fixed frame), for example blade root moments M_b [N m]::

@@ -1,7 +1,7 @@
 """Region-3 collective pitch regulator: gain-scheduled PI on the generator-speed error.
 
 Control law (structure and gains of the DTU Wind Energy controller, official HAWC2 model v9
-of the DTU 10 MW, see shared/reference/dtu10mw/turbine.json, section dtu_wind_energy_controller)::
+of the DTU 10 MW; the gains are in ``[controller]`` of data/dtu10mw/turbine.toml, ``hawc2_v9``)::
 
     e      = (omega_gen - omega_gen,rated) / G              [rad/s, referred to the LSS]
     GK     = 1 / (1 + theta / KK1 + theta^2 / KK2)          [-], theta = last pitch command

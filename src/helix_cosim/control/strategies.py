@@ -4,7 +4,8 @@ Every strategy returns (collective offset, tilt, yaw) [rad] at time t [s]; the c
 the collective offset to the speed regulator's pitch and maps tilt and yaw to the blades with
 the inverse MBC (see ``mbc.py``) at the azimuth returned by ``mbc_azimuth``.
 
-Signals (HELIX_METHOD.md), omega_e = 2 pi f_e, f_e = St U / D:
+Signals (docs/method.md; Frederik et al. 2020, Wind Energy 23:1739), omega_e = 2 pi f_e,
+f_e = St U / D:
 
 * greedy: (0, 0, 0)
 * sic (static induction control, derating): (pitch_offset, 0, 0)
@@ -26,9 +27,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import ClassVar, Protocol, runtime_checkable
 
-DEFAULT_STROUHAL = 0.25  # baseline St of the helix study (HELIX_METHOD.md)
-DEFAULT_REFERENCE_WIND_SPEED = 9.0  # m/s, Case I/II hub-height wind (HELIX_METHOD.md)
-DEFAULT_ROTOR_DIAMETER = 178.3  # m, DTU 10 MW (shared/reference/dtu10mw/turbine.json)
+DEFAULT_STROUHAL = 0.25  # baseline St of the helix study (docs/method.md)
+DEFAULT_REFERENCE_WIND_SPEED = 9.0  # m/s, Case I/II hub-height wind (docs/method.md)
+DEFAULT_ROTOR_DIAMETER = 178.3  # m, DTU 10 MW (data/dtu10mw/turbine.toml rotor_diameter)
 HELIX_DIRECTIONS = ("ccw", "cw")
 
 

@@ -315,9 +315,9 @@ def load_parameter_file(path: Path, source: str, key: str) -> dict[str, dict[str
 
 def reference_initial_state(wind_speed: float) -> dict[str, float]:
     """Template default for the turbine's initial state: rotor speed and pitch of the reference
-    operating curve (HAWCStab2 columns, shared/reference/dtu10mw) at ``wind_speed``, so a run
-    starts near its steady state instead of spinning up for minutes. A scenario's
-    ``turbine_parameters`` override it."""
+    operating curve (HAWCStab2 columns of data/dtu10mw/operating_curve.csv) at
+    ``wind_speed`` [m/s], so a run starts near its steady state instead of spinning up for
+    minutes. A scenario's ``turbine_parameters`` override it."""
     from helix_cosim.turbine.properties import load_operating_curve
 
     curve = load_operating_curve("dtu10mw")

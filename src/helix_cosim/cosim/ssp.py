@@ -1,6 +1,7 @@
 """Export of the wired system as SSP 1.0 (``SystemStructure.ssd``) for independent masters.
 
-Written in the form that libcosim, ECOS and fmpy accept (FMI_NOTES.md): literal ``ssd:``,
+Written in the form that libcosim, ECOS and fmpy accept (docs/cosim.md, "FMI tooling facts";
+the schema: SSP 1.0, Modelica Association 2019): literal ``ssd:``,
 ``ssc:``, ``ssv:`` prefixes, components with ``source`` relative to the SSD and
 ``type="application/x-fmu-sharedlibrary"``, connectors per component, connections between
 component/connector pairs, inline parameter sets (parameters and constant inputs) in

@@ -1,6 +1,6 @@
 """From a scenario to a wired system: the per-turbine template and all checks against the FMUs.
 
-Per turbine ``T``, the template connects by name (the controller contract, DESIGN.md):
+Per turbine ``T``, the template connects by name (the controller contract, docs/interfaces.md):
 
 * every output of ``T_turbine`` to the input of the same name of ``T_controller``, plus
   ``T_turbine.rotor_wind_speed -> T_controller.wind_speed``;

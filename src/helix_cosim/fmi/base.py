@@ -105,7 +105,9 @@ def _make_variable(spec: VariableSpec, values: dict[str, Any]) -> Real | String:
             getter=getter,
             setter=setter,
         )
-    # fmpy's validator wants initial="exact" on every output (FMI_NOTES.md).
+    # initial="exact" on every output: fmpy.validation.validate_fmu (0.3.32) expects each
+    # "approx"/"calculated" output in ModelStructure/InitialUnknowns, which pythonfmu 0.7 does
+    # not write (docs/cosim.md, "FMI tooling facts").
     return Real(
         name,
         causality=Fmi2Causality.output,

@@ -168,7 +168,8 @@ def _class_from_script(script: Path) -> type:
 def build_user_fmu(script: str | Path, out_dir: str | Path) -> Path:
     """Build an FMU from a user's adapter script (one ``HelixFmuBase`` subclass, e.g. a
     :class:`~helix_cosim.fmi.controller_base.ContractControllerFmu`). The script's file name
-    must be unique among the FMUs loaded in one process (FMI_NOTES.md)."""
+    must be unique among the FMUs loaded in one process: pythonfmu FMUs share the master's
+    interpreter and import the adapter by its file name (docs/cosim.md, "FMI tooling facts")."""
     script = Path(script).resolve()
     return build_script_fmu(script, _class_from_script(script), Path(out_dir))
 

@@ -7,7 +7,8 @@ Two ways to make a controller FMU:
 * your own controller: subclass :class:`ContractControllerFmu`, list extra parameters in
   ``extra_parameters`` and implement :meth:`ContractControllerFmu.compute`; build it with
   ``helix_cosim.fmi.build.build_fmu``. The turbine and the orchestrator only need the contract
-  names (DESIGN.md "Controller contract"), so it replaces any of ours by swapping the FMU path.
+  names (docs/interfaces.md, "Controller FMUs"), so it replaces any of ours by swapping the FMU
+  path.
 """
 
 from __future__ import annotations
@@ -101,7 +102,7 @@ STRATEGY_PARAMETER_STARTS = {"pitch_offset": math.radians(1.0), "amplitude": mat
 class ContractControllerFmu(HelixFmuBase):
     """The controller contract as FMI variables; subclasses implement :meth:`compute`."""
 
-    fmu_description = "helix-cosim controller (controller contract of DESIGN.md)"
+    fmu_description = "helix-cosim controller (controller contract of docs/interfaces.md)"
     extra_parameters: ClassVar[tuple[VariableSpec, ...]] = ()
     extra_outputs: ClassVar[tuple[VariableSpec, ...]] = ()
 

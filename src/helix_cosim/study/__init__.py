@@ -1,4 +1,4 @@
-"""The helix study (HELIX_METHOD.md): the nine control cases on one and two turbines in
+"""The helix study (docs/method.md): the nine control cases on one and two turbines in
 turbulent inflow, Case I for the mechanism, a Strouhal sweep (DIC, optionally the helix);
 resumable parallel runs
 (``runner``), statistics (``metrics``), tables, figures and the generated report.

@@ -279,8 +279,9 @@ SCENARIO_FILE = "scenario.json"
 def _child_env(code_dir: Path, tmp: Path) -> dict[str, str]:
     """The run process's environment: the frozen package first on the path; temporary files
     in ``tmp`` (removed after the run, even if the process was killed); one BLAS thread
-    (spinning OpenBLAS workers stole the second core from numba, DESIGN.md); numba's own
-    default is one thread per flow model."""
+    (OpenBLAS workers left spinning after a small matrix product stole the second core from
+    numba: an LES step of 119 ms took 71 ms with OPENBLAS_NUM_THREADS=1, measured on 2
+    cores); numba's own default is one thread per flow model."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(code_dir)
     env["TMPDIR"] = str(tmp)

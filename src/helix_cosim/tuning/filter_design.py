@@ -39,9 +39,10 @@ from helix_cosim.control.strategies import (
     excitation_frequency,
 )
 
-# Rotor frequency at 9 m/s, 7.22 rpm (HELIX_METHOD.md / operating curve): 0.1203 Hz.
+# Rotor frequency at 9 m/s, 7.22 rpm (HAWCStab2 column of data/dtu10mw/operating_curve.csv):
+# 0.1203 Hz.
 DEFAULT_ROTOR_FREQUENCY = 7.22 / 60.0  # Hz
-# f_e of the study's helix: St 0.25, 9 m/s, D 178.3 m (HELIX_METHOD.md), 0.0126 Hz.
+# f_e of the study's helix: St 0.25, 9 m/s, D 178.3 m (docs/method.md), 0.0126 Hz.
 DEFAULT_EXCITATION_FREQUENCY = excitation_frequency(
     DEFAULT_STROUHAL, DEFAULT_REFERENCE_WIND_SPEED, DEFAULT_ROTOR_DIAMETER
 )
