@@ -89,7 +89,6 @@ def _field_moments(grid: Grid, fields: list[np.ndarray], hub: tuple[float, float
     yu = grid.y_centres[:, None] - hub[1]
     zu = grid.z_centres[None, :] - hub[2]
     yw = grid.y_centres[:, None] - hub[1]
-    zw = grid.z_faces[None, :] - hub[2]
     force = np.array([np.sum(vol_u * fu), np.sum(vol_v * fv), np.sum(vol_w * fw)])
     torque = np.sum(vol_w * fw * yw) - np.sum(vol_v * fv * zu)  # about x
     tilt = np.sum(vol_u * fu * zu)  # lever arm z of the axial force

@@ -34,16 +34,7 @@ PATTERN = re.compile("|".join(re.escape(name) for name in FORBIDDEN))
 #: text for each is in the hand-over of issue 12, part 3). Each one is reported as a skip
 #: while it still has references; once it has none, test_pending_list_is_current fails until
 #: it is removed here. Empty this set when they are done.
-PENDING = {
-    "docs/flow.md",
-    "src/helix_cosim/flow/grid.py",
-    "src/helix_cosim/flow/inflow.py",
-    "src/helix_cosim/flow/pressure.py",
-    "src/helix_cosim/flow/sgs.py",
-    "src/helix_cosim/flow/turbulence_box.py",
-    "src/helix_cosim/study/cases.py",
-    "src/helix_cosim/study/report.py",
-}
+PENDING: set[str] = set()
 
 
 def _tracked_files() -> list[str]:

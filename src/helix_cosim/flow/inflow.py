@@ -1,7 +1,8 @@
 """Inflow states that the fringe forces the flow towards.
 
 * ``UniformInflow`` (Case I): u = wind_speed, v = w = 0, no turbulence.
-* ``TurbulentInflow`` (Case II, the cheap default of DESIGN.md): a log-law mean profile
+* ``TurbulentInflow`` (Case II; the inexpensive inflow, ready in seconds, used instead of a
+  precursor; Mann 1998, docs/flow.md "Inflow"): a log-law mean profile
   U(z) = U_hub ln(z / z0) / ln(z_hub / z0) plus a Mann box (turbulence_box.py) advected
   through the fringe with the hub-height speed (Taylor's frozen turbulence):
   u'(x, t) = s * box(x - U_hub t), with the scale s = ti * U_hub, so that the *target* has

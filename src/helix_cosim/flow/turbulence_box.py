@@ -23,7 +23,8 @@ import numpy as np
 
 #: Default Mann length scale [m]. Larger than the IEC value (33.6 m at hub heights > 60 m)
 #: on purpose: on a 20 m grid the IEC spectrum puts 30-40 % of the u variance at wavelengths
-#: the LES cannot carry (DESIGN.md measurements), L = 150 m keeps about 90 % resolved.
+#: the LES cannot carry (docs/flow.md "Inflow"; IEC 61400-1 ed. 3 Annex B for L = 33.6 m),
+#: L = 150 m keeps about 90 % resolved.
 DEFAULT_MANN_LENGTH = 150.0
 #: Default Mann anisotropy (shear distortion) parameter [-], IEC 61400-1 value.
 DEFAULT_MANN_GAMMA = 3.9

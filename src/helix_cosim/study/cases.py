@@ -1,8 +1,8 @@
 """The helix study's cases and settings, and the scenario dict of each run.
 
-The nine control cases of HELIX_METHOD.md ("Study set-up") run on two layouts (one turbine;
-two turbines 5 D apart, only the upstream one excited) in turbulent inflow (Case II). Case I
-(uniform laminar inflow) runs a few helix cases for the mechanism figures, and a Strouhal
+The nine control cases of docs/method.md (section 7, after Frederik et al. 2020) run on two
+layouts (one turbine; two turbines 5 D apart, only the upstream one excited) in turbulent
+inflow (Case II). Case I (uniform laminar inflow) runs a few helix cases for the mechanism figures, and a Strouhal
 sweep (DIC by default; helix cases too, if asked) runs on the single-turbine layout. Every
 run is one :class:`RunSpec`; its scenario dict follows the schema of
 :func:`helix_cosim.cosim.scenario.scenario_from_dict`.
@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-#: DTU 10 MW rotor diameter [m] and hub height [m] (shared/reference/dtu10mw)
+#: DTU 10 MW rotor diameter [m] and hub height [m] (data/dtu10mw/turbine.toml; Bak et al. 2013)
 ROTOR_DIAMETER = 178.3
 HUB_HEIGHT = 119.0
 #: hub-height wind speed of Cases I and II [m/s] and Case II turbulence intensity [-]
@@ -28,7 +28,8 @@ TURBULENCE_INTENSITY = 0.05
 #: first rotor 3 D behind the inflow plane (docs/flow.md "Suggested layout"); rows 5 D apart
 FIRST_ROTOR_X_D = 3.0
 ROW_SPACING_D = 5.0
-#: the Strouhal number of the nine cases (HELIX_METHOD.md "baseline St")
+#: the Strouhal number of the nine cases (docs/method.md section 5; St 0.25 as in Frederik
+#: et al. 2020)
 BASELINE_STROUHAL = 0.25
 
 #: the nine control cases: case name -> (controller strategy, controller parameters)
@@ -139,8 +140,8 @@ class StudySettings:
         strouhal_sweep: extra Strouhal numbers on the single-turbine layout (the sweep also
             uses the St 0.25 runs of the nine cases).
         sweep_cases: the control cases (strategy and amplitude) whose excitation frequency
-            the sweep varies (HELIX_METHOD.md asks for DIC; a helix case answers the open
-            question of the helix's best frequency).
+            the sweep varies (the method's sweep is DIC, docs/method.md section 7; a helix
+            case answers the open question of the helix's best frequency).
     """
 
     resolution: str = "default"
