@@ -30,13 +30,6 @@ FORBIDDEN = (
 )
 PATTERN = re.compile("|".join(re.escape(name) for name in FORBIDDEN))
 
-#: Files still being rewritten elsewhere, whose references are fixed there (the replacement
-#: text for each is in the hand-over of issue 12, part 3). Each one is reported as a skip
-#: while it still has references; once it has none, test_pending_list_is_current fails until
-#: it is removed here. Empty this set when they are done.
-PENDING: set[str] = set()
-
-
 def _tracked_files() -> list[str]:
     """Tracked files under SCOPE (paths relative to ROOT); skips outside a git checkout."""
     git = shutil.which("git")
@@ -77,7 +70,7 @@ def test_no_references_to_material_outside_the_repository():
     found = {
         name: refs
         for name in _tracked_files()
-        if name not in PENDING and (refs := _references(name))
+        if (refs := _references(name))
     }
     listing = "\n".join(f"{name}:{ref}" for name, refs in sorted(found.items()) for ref in refs)
     assert not found, (
@@ -86,15 +79,6 @@ def test_no_references_to_material_outside_the_repository():
         "docs/cosim.md, docs/interfaces.md, src/helix_cosim/data/dtu10mw/PROVENANCE.md):\n"
         + listing
     )
-
-
-@pytest.mark.parametrize("name", sorted(PENDING))
-def test_pending_list_is_current(name):
-    tracked = set(_tracked_files())
-    assert name in tracked, f"{name} is no longer tracked: remove it from PENDING"
-    refs = _references(name)
-    assert refs, f"{name} has no references left: remove it from PENDING"
-    pytest.skip(f"pending ({len(refs)} references, fixed elsewhere): {name}")
 
 
 def test_developer_tools_stay_out_of_the_runtime_package():

@@ -2,9 +2,9 @@
 
 The nine control cases of docs/method.md (section 7, after Frederik et al. 2020) run on two
 layouts (one turbine; two turbines 5 D apart, only the upstream one excited) in turbulent
-inflow (Case II). Case I (uniform laminar inflow) runs a few helix cases for the mechanism figures, and a Strouhal
-sweep (DIC by default; helix cases too, if asked) runs on the single-turbine layout. Every
-run is one :class:`RunSpec`; its scenario dict follows the schema of
+inflow (Case II). Case I (uniform laminar inflow) runs a few helix cases for the mechanism
+figures, and a Strouhal sweep (DIC by default; helix cases too, if asked) runs on the
+single-turbine layout. Every run is one :class:`RunSpec`; its scenario dict follows the schema of
 :func:`helix_cosim.cosim.scenario.scenario_from_dict`.
 
 Units: SI, except ``*_deg`` keys (degrees), as in scenario files.
