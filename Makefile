@@ -10,7 +10,7 @@ FMU_STAMP := $(FMU_DIR)/.built
 PARAMS ?=
 SOURCES := $(shell find src -name '*.py' -o -name '*.toml' -o -name '*.csv' 2>/dev/null)
 
-.PHONY: setup fmus test demo study lint bench clean
+.PHONY: setup fmus test demo study convergence lint bench clean
 
 setup: $(STAMP)
 
@@ -34,6 +34,11 @@ demo: $(FMU_STAMP)
 # the helix study (issue 5): resumable; see docs/study.md for the options used for the report
 study: $(FMU_STAMP)
 	OPENBLAS_NUM_THREADS=1 $(PY) -m helix_cosim.cli study --fmu-dir $(FMU_DIR) $(STUDY_ARGS)
+
+# the wake convergence ladder (docs/convergence.md): resumable from the committed records in
+# docs/convergence/runs/ (commit new records as they appear); CONVERGENCE_ARGS e.g. --no-run
+convergence: $(FMU_STAMP)
+	OPENBLAS_NUM_THREADS=1 $(PY) -m helix_cosim.cli convergence --fmu-dir $(FMU_DIR) $(CONVERGENCE_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests orchestrator benchmarks tools
