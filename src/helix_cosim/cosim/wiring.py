@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from dataclasses import dataclass, field
 
 from helix_cosim.cosim.errors import ScenarioError
@@ -159,6 +160,30 @@ def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
         check_spacing(scenario.source, hubs)
 
 
+def _check_flow_config(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
+    """Build the flow model's configuration as the flow FMU will at t = 0 (grid, time step,
+    fringe, rotors in the domain, kernel resolution) so that ``validate`` refuses what the
+    run would; only for our flow FMUs (they have ``les_dt`` and ``t<i>_x``)."""
+    for flow in (u for u in scenario.units if u.role == "flow"):
+        info = infos[flow.name]
+        if "les_dt" not in info.variables:
+            continue
+        from helix_cosim.fmi.flow_base import flow_config_from_parameters
+
+        n = sum(1 for name in info.variables if re.fullmatch(r"t\d+_x", name))
+
+        def value(name: str, flow: UnitSpec = flow, info: FmuInfo = info) -> float | str:
+            if name in flow.parameters:
+                return flow.parameters[name]
+            var = info.variables[name]
+            return str(var.start or "") if var.type == "String" else float(var.start)
+
+        try:
+            flow_config_from_parameters(value, n, None)
+        except ValueError as exc:
+            raise ScenarioError(scenario.source, f"{flow.key}.parameters", str(exc)) from exc
+
+
 def _check_record_size(scenario: Scenario, n_signals: int) -> None:
     """The recorder holds every sample in memory: at most MAX_RECORD_BYTES."""
     sim = scenario.simulation
@@ -282,6 +307,7 @@ def build_system(scenario: Scenario) -> System:
                     seen.add((u.name, r))
     _check_template_records(scenario, infos)
     _check_rotor_spacing(scenario, infos)
+    _check_flow_config(scenario, infos)
     _check_record_size(scenario, len(record))
     return System(scenario=scenario, units=wired, connections=list(connections.values()),
                   record=record)

@@ -20,6 +20,9 @@ from .timestepping import DEFAULT_CFL_LIMIT
 from .turbulence_box import DEFAULT_BOX_CELLS, DEFAULT_MANN_GAMMA, DEFAULT_MANN_LENGTH
 
 INFLOW_KINDS = ("uniform", "turbulent")
+#: Largest flow speed expected in the first steps, in wind speeds (gusts of a 5-10 % TI
+#: inflow, the speed-up beside a loaded rotor): the time-step check uses it.
+EXPECTED_SPEED_FACTOR = 1.5
 
 
 def _check_keys(data: dict, cls: type, where: str) -> None:
@@ -193,8 +196,50 @@ class FlowConfig:
                     raise ValueError(
                         f"probe turbine index {p.turbine} out of range (have {len(self.turbines)})"
                     )
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        self._check_time_step()
         self.fringe.validate(self.grid, self.dt)
+        self._check_turbines()
         self._check_kernel_resolution()
+
+    def _check_time_step(self) -> None:
+        """Refuse a dt that would break the CFL limit in the first steps: the flow carries up
+        to EXPECTED_SPEED_FACTOR x the wind speed (gusts, the speed-up beside a rotor)."""
+        g = self.grid
+        speed = EXPECTED_SPEED_FACTOR * self.wind_speed
+        cfl = self.dt * speed / g.dx
+        if cfl > self.cfl_limit:
+            raise ValueError(
+                f"dt (the flow FMU's les_dt) = {self.dt:g} s is too long for a wind of "
+                f"{self.wind_speed:g} m/s on {g.dx:g} m cells: the CFL number would reach "
+                f"{cfl:.2f} > cfl_limit {self.cfl_limit:g}; use les_dt <= "
+                f"{self.cfl_limit * g.dx / speed:.3g} s"
+            )
+
+    def _check_turbines(self) -> None:
+        """Every rotor inside the domain, above the ground, below the lid, upstream of the
+        fringe (its wake must develop in the domain, not be damped at the rotor)."""
+        g, fringe_start = self.grid, self.grid.lx - self.fringe.length
+        for n, t in enumerate(self.turbines):
+            zh = self.hub_height if t.z is None else t.z
+            if g.ly < 2.0 * t.tip_radius or g.lz < 2.0 * t.tip_radius:
+                raise ValueError(
+                    f"the domain ({g.ly:g} m wide, {g.lz:g} m high) is smaller than the rotor "
+                    f"diameter {2 * t.tip_radius:g} m of turbine {n}: enlarge the grid"
+                )
+            if not 0.0 <= t.x < fringe_start:
+                raise ValueError(
+                    f"turbine {n}: x = {t.x:g} m must be in [0, {fringe_start:g}) m, upstream "
+                    f"of the fringe that starts at {fringe_start:g} m (domain length {g.lx:g} m)"
+                )
+            if not 0.0 <= t.y < g.ly:
+                raise ValueError(f"turbine {n}: y = {t.y:g} m must be in [0, {g.ly:g}) m")
+            if not (zh - t.tip_radius > 0.0 and zh + t.tip_radius < g.lz):
+                raise ValueError(
+                    f"turbine {n}: the rotor (hub {zh:g} m, radius {t.tip_radius:g} m) must lie "
+                    f"between the ground and the lid at {g.lz:g} m"
+                )
 
     def _check_kernel_resolution(self) -> None:
         """Refuse a kernel narrower than MIN_KERNEL_CELLS of the cells around a rotor: the

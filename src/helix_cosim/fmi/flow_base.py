@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 import os
-from typing import ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 from helix_cosim.flow.config import FlowConfig
 from helix_cosim.flow.grid import (
@@ -57,6 +58,43 @@ def default_layout(n_turbines: int, grid: Grid = _G) -> list[tuple[float, float]
 
 def _probe_label(d: float) -> str:
     return f"{d:g}D"
+
+
+def flow_config_from_parameters(
+    val: Callable[[str], Any], n_turbines: int, output_dir: str | None = None
+) -> FlowConfig:
+    """The FlowConfig of a flow FMU from its parameter values (``val(name)``, SI): what the
+    FMU builds at initialisation and what ``helix-cosim validate`` checks before a run, so
+    both refuse the same input (ValueError naming the key)."""
+    kind = int(round(val("inflow_kind")))
+    prec = int(round(val("precision")))
+    if kind not in INFLOW_KINDS:
+        raise ValueError(f"inflow_kind = {val('inflow_kind')}: allowed 0 (uniform), "
+                         "1 (turbulent)")
+    if prec not in PRECISIONS:
+        raise ValueError(f"precision = {val('precision')}: allowed 0 (float32), 1 (float64)")
+    if val("wake_cell") > 0.0:
+        grid = {"cell": val("wake_cell"), "lx": val("domain_length"), "ly": val("domain_width"),
+                "lz": val("domain_height"), "margin": val("core_margin"),
+                "stretch_ratio": val("stretch_ratio"), "max_cell": val("max_cell")}  # fmt: skip
+    else:
+        grid = {"nx": int(round(val("nx"))), "ny": int(round(val("ny"))),
+                "nz": int(round(val("nz"))), "dx": val("dx"), "dy": val("dy"), "dz": val("dz")}
+    return FlowConfig.from_dict({
+        "grid": grid,
+        "inflow": INFLOW_KINDS[kind], "wind_speed": val("wind_speed"), "ti": val("ti"),
+        "z0": val("z0"), "seed": int(round(val("seed"))), "hub_height": val("hub_height"),
+        "dt": val("les_dt"),
+        "kernel_width": val("kernel_width") if val("kernel_width") > 0 else None,
+        "spin_up": val("spin_up"), "air_density": val("air_density"),
+        "precision": PRECISIONS[prec],
+        "turbines": [{"x": val(f"t{i}_x"), "y": val(f"t{i}_y"), "n_radial": N_RADIAL,
+                      "n_azimuthal": N_AZIMUTHAL, "root_radius": ROOT_RADIUS,
+                      "tip_radius": TIP_RADIUS} for i in range(n_turbines)],
+        "probes": [{"turbine": 0, "distance": d, "name": f"probe_{_probe_label(d)}"}
+                   for d in PROBE_DISTANCES],
+        "output": {"directory": output_dir, "snapshot_interval": val("snapshot_interval")},
+    })  # fmt: skip
 
 
 class FlowFmuBase(HelixFmuBase):
@@ -128,40 +166,8 @@ class FlowFmuBase(HelixFmuBase):
         return specs
 
     def _config(self) -> FlowConfig:
-        val = self.value
-        kind = int(round(val("inflow_kind")))
-        prec = int(round(val("precision")))
-        if kind not in INFLOW_KINDS:
-            raise ValueError(f"inflow_kind = {val('inflow_kind')}: allowed 0 (uniform), "
-                             "1 (turbulent)")
-        if prec not in PRECISIONS:
-            raise ValueError(f"precision = {val('precision')}: allowed 0 (float32), 1 (float64)")
-        out = str(val("output_dir")) or os.environ.get(FLOW_OUTPUT_ENV, "")
-        if val("wake_cell") > 0.0:
-            grid = {"cell": val("wake_cell"), "lx": val("domain_length"),
-                    "ly": val("domain_width"), "lz": val("domain_height"),
-                    "margin": val("core_margin"), "stretch_ratio": val("stretch_ratio"),
-                    "max_cell": val("max_cell")}  # fmt: skip
-        else:
-            grid = {"nx": int(round(val("nx"))), "ny": int(round(val("ny"))),
-                    "nz": int(round(val("nz"))), "dx": val("dx"), "dy": val("dy"),
-                    "dz": val("dz")}  # fmt: skip
-        return FlowConfig.from_dict({
-            "grid": grid,
-            "inflow": INFLOW_KINDS[kind], "wind_speed": val("wind_speed"), "ti": val("ti"),
-            "z0": val("z0"), "seed": int(round(val("seed"))), "hub_height": val("hub_height"),
-            "dt": val("les_dt"),
-            "kernel_width": val("kernel_width") if val("kernel_width") > 0 else None,
-            "spin_up": val("spin_up"), "air_density": val("air_density"),
-            "precision": PRECISIONS[prec],
-            "turbines": [{"x": val(f"t{i}_x"), "y": val(f"t{i}_y"), "n_radial": N_RADIAL,
-                          "n_azimuthal": N_AZIMUTHAL, "root_radius": ROOT_RADIUS,
-                          "tip_radius": TIP_RADIUS} for i in range(self.n_turbines)],
-            "probes": [{"turbine": 0, "distance": d, "name": f"probe_{_probe_label(d)}"}
-                       for d in PROBE_DISTANCES],
-            "output": {"directory": out or None,
-                       "snapshot_interval": val("snapshot_interval")},
-        })
+        out = str(self.value("output_dir")) or os.environ.get(FLOW_OUTPUT_ENV, "")
+        return flow_config_from_parameters(self.value, self.n_turbines, out or None)
 
     def _initialize(self) -> None:
         if self._model is not None:
