@@ -381,47 +381,43 @@ def _series(rows: list[dict[str, Any]], flow: str, case: str, column: str):  # n
         if r["flow"] == flow and r["case"] == case and column in r:
             if r["level"] not in chosen or r["seed"] == "pooled":
                 chosen[r["level"]] = r
-    pts = sorted(chosen.values(), key=lambda r: (-r["wake_cell_m"], -r["kernel_m"]))
+    pts = sorted(chosen.values(), key=lambda r: (-r["kernel_m"], -r["wake_cell_m"]))
     err = [r.get(column + "_se", 0.0) for r in pts]
     return pts, [r[column] for r in pts], err
 
 
 def ladder_figure(rows: list[dict[str, Any]], path: Path) -> Path:
     """The 5 D energy gain of ccw4 and dic4 (Case II, and ccw4 in Case I) and the greedy
-    5 D energy flux against the wake cell size, with bootstrap error bars."""
+    5 D energy flux against the projection width eps (each point labelled with its cell
+    size; the ladder refines both together), with bootstrap error bars."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4))
     for flow, case, style in (("caseII", "ccw4", "o-"), ("caseII", "dic4", "s-"),
                               ("caseI", "ccw4", "^--")):  # fmt: skip
         pts, val, err = _series(rows, flow, case, "energy_5D_pct")
         if pts:
-            ax1.errorbar([p["wake_cell_m"] for p in pts], val, yerr=err, fmt=style, capsize=3,
+            ax1.errorbar([p["kernel_m"] for p in pts], val, yerr=err, fmt=style, capsize=3,
                          label=f"{case} ({'Case I' if flow == 'caseI' else 'Case II'})")
-            for p, v in zip(pts, val, strict=True):
-                ax1.annotate(f"eps {p['kernel_m']:g}", (p["wake_cell_m"], v), fontsize=7,
-                             xytext=(4, 4), textcoords="offset points")  # fmt: skip
-    ax1.set_xlabel("cell size in the rotor/wake region [m]")
-    ax1.set_ylabel("5 D wake energy vs greedy [%]")
-    ax1.invert_xaxis()
-    ax1.grid(alpha=0.3)
-    ax1.legend(fontsize=8)
     for flow, style in (("caseII", "o-"), ("caseI", "^--")):
         pts, val, _ = _series(rows, flow, BASELINE_CASE, "energy_5D_W_m2")
         if pts:
-            ax2.plot([p["wake_cell_m"] for p in pts], val, style,
+            ax2.plot([p["kernel_m"] for p in pts], val, style,
                      label=f"greedy ({'Case I' if flow == 'caseI' else 'Case II'})")
-    ax2.set_xlabel("cell size in the rotor/wake region [m]")
-    ax2.set_ylabel("greedy 5 D energy flux 0.5 rho <u^3> [W/m^2]")
-    ax2.invert_xaxis()
-    ax2.grid(alpha=0.3)
-    ax2.legend(fontsize=8)
-    fig.suptitle(
-        "Convergence ladder: single DTU 10 MW turbine, 9 m/s, kernel refined with the grid"
-    )
+            for p, v in zip(pts, val, strict=True):
+                ax2.annotate(f"h {p['wake_cell_m']:g} m", (p["kernel_m"], v), fontsize=7,
+                             xytext=(3, 4), textcoords="offset points")  # fmt: skip
+    for ax, label in ((ax1, "5 D wake energy vs greedy [%]"),
+                      (ax2, "greedy 5 D energy flux 0.5 rho <u^3> [W/m^2]")):  # fmt: skip
+        ax.set_xlabel("projection width eps [m] (cell h = eps / 1.5; default row: eps = 2 h)")
+        ax.set_ylabel(label)
+        ax.invert_xaxis()
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Convergence ladder: one DTU 10 MW turbine at 9 m/s, refined to the right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
