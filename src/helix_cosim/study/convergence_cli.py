@@ -2,7 +2,8 @@
 
 Resumable across machines: a run whose compact record is in ``--records`` is never run
 again; finished runs are reduced to records as soon as their level's runs end. Without
-``--no-run`` the missing runs are simulated level by level (coarse first), then
+``--no-run`` the missing runs are simulated level by level (coarse first), the first inflow
+seed on every level before the second seed's runs, and after each group
 ``ladder.csv``, ``ladder.png`` and ``docs/convergence.md`` are rewritten from the records.
 """
 
@@ -81,14 +82,20 @@ def cmd_convergence(args: argparse.Namespace) -> int:
         todo = [r for r in runs if r.key not in done]
         log(f"convergence: {len(runs)} runs, {len(runs) - len(todo)} with a record, "
             f"{len(todo)} to simulate")  # fmt: skip
-        for level in args.levels:
-            level_runs = [r.run for r in todo if r.level == level]
-            if not level_runs:
-                continue
-            outcomes = run_study(level_runs, results_root(args.output_dir, level),
-                                 args.fmu_dir, workers=args.workers, log=log)  # fmt: skip
-            failed += sum(o.status == "failed" for o in outcomes)
-            collect(args.output_dir, args.records, (level,), log)
+        # first seed on every level (coarse to fine) first: the verdict's comparison of the
+        # finest levels is complete before the second seed's runs start
+        first = args.seeds[0]
+        for phase in ([r for r in todo if r.run.seed in (0, first)],
+                      [r for r in todo if r.run.seed not in (0, first)]):  # fmt: skip
+            for level in args.levels:
+                level_runs = [r.run for r in phase if r.level == level]
+                if not level_runs:
+                    continue
+                outcomes = run_study(level_runs, results_root(args.output_dir, level),
+                                     args.fmu_dir, workers=args.workers, log=log)  # fmt: skip
+                failed += sum(o.status == "failed" for o in outcomes)
+                collect(args.output_dir, args.records, (level,), log)
+                write_outputs(args.records, args.docs_dir)
     page = write_outputs(args.records, args.docs_dir)
     log(f"convergence: {page}, {args.docs_dir / 'convergence' / 'ladder.csv'}")
     return 1 if failed else 0
