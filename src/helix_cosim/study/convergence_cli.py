@@ -60,6 +60,20 @@ def write_outputs(records: Path, docs: Path) -> Path:
 
 
 def cmd_convergence(args: argparse.Namespace) -> int:
+    from helix_cosim.study.runner import StudyBusy, StudyInterrupted
+
+    try:
+        return _convergence(args)
+    except StudyBusy as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except StudyInterrupted as exc:
+        print(f"convergence: interrupted ({exc}); finished runs are kept, rerun to resume",
+              file=sys.stderr)  # fmt: skip
+        return exc.exit_code
+
+
+def _convergence(args: argparse.Namespace) -> int:
     from helix_cosim.study.runner import run_study
 
     def log(msg: str) -> None:
