@@ -17,6 +17,7 @@ from helix_cosim.study.convergence import (
     ladder_rows,
     ladder_runs,
     level_grid,
+    richardson,
     verdict,
     write_ladder_csv,
 )
@@ -151,3 +152,13 @@ def test_ladder_from_real_runs_to_records_table_and_page(fmu_dir: Path, tmp_path
     assert "| tiny |" in text and "Rotor loads against standalone BEM" in text
     rec = read_all(records)[0]
     assert rec.meta["cells"] == 40 * 16 * 12 and rec.series("u3_5D").size >= 10
+
+
+def test_richardson_recovers_a_power_law_limit_and_refuses_a_non_asymptotic_sequence() -> None:
+    eps = 30.0 / 1.25 ** np.arange(4)
+    values = list(40.0 - 0.02 * eps**2)  # G_inf = 40, p = 2
+    p, limit = richardson(values, 1.25)
+    assert p == pytest.approx(2.0) and limit == pytest.approx(40.0)
+    assert richardson([10.0, 20.0, 31.0], 1.25) is None  # changes grow
+    assert richardson([10.0, 20.0, 15.0], 1.25) is None  # oscillates
+    assert richardson([10.0, 20.0], 1.25) is None

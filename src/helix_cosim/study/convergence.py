@@ -489,6 +489,88 @@ standard error.
 """
 
 
+def richardson(values: list[float], ratio: float) -> tuple[float, float] | None:
+    """Order p and limit of the last three values of a sequence refined by a constant
+    ``ratio`` (G = G_inf + C eps^p): p = ln(d1 / d2) / ln(ratio), G_inf = G3 + d2 /
+    (ratio^p - 1), d1, d2 the successive differences. None unless the differences shrink
+    monotonically (d1 / d2 > 1, same sign): then the sequence is not in its asymptotic range
+    and no extrapolation is made."""
+    if len(values) < 3:
+        return None
+    g1, g2, g3 = values[-3:]
+    d1, d2 = g2 - g1, g3 - g2
+    if d2 == 0.0 or d1 * d2 <= 0.0 or abs(d1) <= abs(d2):
+        return None
+    p = math.log(d1 / d2) / math.log(ratio)
+    return p, g3 + d2 / (ratio**p - 1.0)
+
+
+def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """The ladder's trends in words: the gains and the greedy wake level by level (first
+    seed, the only one every level has), their successive changes and, where the changes
+    shrink, a Richardson extrapolation with its stated assumptions."""
+    out = ["## Trend", ""]
+    ladder = [lv for lv in LEVELS if lv != "default"]
+    ratio = level_kernel(ladder[0]) / level_kernel(ladder[1]) if len(ladder) > 1 else 1.0
+    for flow, case, column, label in (
+        ("caseII", "ccw4", "energy_5D_pct", "Case II ccw4 5 D energy gain [%]"),
+        ("caseII", "dic4", "energy_5D_pct", "Case II dic4 5 D energy gain [%]"),
+        ("caseII", BASELINE_CASE, "energy_5D_W_m2", "Case II greedy 5 D energy flux [W/m^2]"),
+        ("caseI", "ccw4", "energy_5D_pct", "Case I ccw4 5 D energy gain [%]"),
+    ):
+        pts = {r["level"]: r[column] for r in rows if r["flow"] == flow and r["case"] == case
+               and r["seed"] in ("1", "0") and column in r}  # fmt: skip
+        seq = [(lv, pts[lv]) for lv in ladder if lv in pts]
+        if len(seq) < 2:
+            continue
+        values = [v for _, v in seq]
+        steps = ", ".join(f"{b - a:+.1f}" for a, b in zip(values, values[1:], strict=False))
+        text = (f"- {label}: " + ", ".join(f"{v:.1f} (`{lv}`)" for lv, v in seq)
+                + f"; changes per level {steps}.")  # fmt: skip
+        est = richardson(values, ratio)
+        if len(values) < 3:
+            text += " Too few levels to judge a trend."
+        elif est is None:
+            text += " The changes do not shrink: no extrapolation."
+        else:
+            text += (f" Richardson extrapolation of the last three levels (constant eps "
+                     f"ratio {ratio:.2f}, assumes G = G_inf + C eps^p): p = {est[0]:.1f}, "
+                     f"G_inf = {est[1]:.1f}.")  # fmt: skip
+        out.append(text)
+    kernels = {r["level"]: r for r in rows if r["flow"] == "caseII" and r["case"] == "ccw4"
+               and r["seed"] == "1"}  # fmt: skip
+    if "default" in kernels and "wake20" in kernels:
+        a, b = kernels["default"], kernels["wake20"]
+        out.append(
+            f"- Same 20 m grid, kernel 40 -> 30 m: the ccw4 5 D gain goes "
+            f"{a['energy_5D_pct']:.1f} -> {b['energy_5D_pct']:.1f} % and the grid-scale index "
+            f"{a['near_wake_grid_scale']:.4f} -> {b['near_wake_grid_scale']:.4f}: at a fixed "
+            "grid the kernel alone moves the gain."
+        )
+    out.append("")
+    return out
+
+
+def _bem_lines(rows: list[dict[str, Any]]) -> list[str]:
+    bem = [r for r in rows if r["flow"] == "caseI" and r["case"] == BASELINE_CASE]
+    if not bem:
+        return []
+    area = math.pi * _TIP_RADIUS**2
+    lines = ["## Rotor loads against standalone BEM (Case I, greedy, uniform 9 m/s)", "",
+             "| level | aero power vs BEM [%] | thrust vs BEM [%] |", "|---|---|---|"]
+    lines += [f"| {r['level']} | {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} |"
+              for r in bem]  # fmt: skip
+    g = level_grid(bem[-1]["level"])
+    lines += ["", f"BEM is the steady blade-element momentum solution of the same rotor (turbine/"
+              f"steady.py). Part of the difference is the domain: the rotor blocks "
+              f"{100 * area / (g.ly * g.lz):.1f} % of the {g.ly:g} x {g.lz:g} m cross-section "
+              "(a channel speeds the flow through the rotor up by about half that, the power by "
+              "three halves; docs/flow.md, calibration table), and part the coupled force "
+              "model, which differs from BEM already on an ideal momentum disk "
+              "(tests/test_les_calibration.py).", ""]  # fmt: skip
+    return lines
+
+
 def write_report(rows: list[dict[str, Any]], docs: Path, figure: Path | None) -> Path:
     """docs/convergence.md from the ladder rows (every number computed from the records)."""
     out = [
@@ -530,13 +612,8 @@ def write_report(rows: list[dict[str, Any]], docs: Path, figure: Path | None) ->
             f"standard error {v.se_combined:.1f}): {state} by the criterion above."
         )
     out.append("")
-    bem = [r for r in rows if r["flow"] == "caseI" and r["case"] == BASELINE_CASE]
-    if bem:
-        out += ["## Rotor loads against standalone BEM (Case I, greedy, uniform 9 m/s)", "",
-                "| level | aero power vs BEM [%] | thrust vs BEM [%] |", "|---|---|---|"]
-        out += [f"| {r['level']} | {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} |"
-                for r in bem]  # fmt: skip
-        out.append("")
+    out += _trend_lines(rows)
+    out += _bem_lines(rows)
     out += [
         "## Reproduce",
         "",
