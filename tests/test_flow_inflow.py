@@ -1,12 +1,19 @@
 """Inflow: Mann box generation, cache reuse/keying, turbulent target statistics, fringe."""
 
+import json
+
 import numpy as np
 import pytest
 
 from helix_cosim.flow.fringe import FringeSettings, smooth_step
 from helix_cosim.flow.grid import Grid
 from helix_cosim.flow.inflow import TurbulentInflow, UniformInflow
-from helix_cosim.flow.turbulence_box import MannBoxSpec, default_cache_dir, load_or_generate
+from helix_cosim.flow.turbulence_box import (
+    MannBoxSpec,
+    box_checksum,
+    default_cache_dir,
+    load_or_generate,
+)
 
 
 def _spec(seed: int = 3) -> MannBoxSpec:
@@ -132,3 +139,24 @@ def test_box_resampled_to_a_stretched_grid_keeps_the_inflow(tmp_path) -> None:
         fluct[name] = np.array(values)
     assert fluct["fine"].std() > 0.1  # turbulent (m/s), not a trivially equal zero series
     assert np.allclose(fluct["fine"], fluct["coarse"], atol=1e-5)
+
+
+@pytest.mark.parametrize("damage", ["zeros", "truncated", "metadata"])
+def test_a_damaged_cached_box_is_regenerated_with_a_warning_naming_it(tmp_path, damage) -> None:
+    box, path = load_or_generate(_spec(), tmp_path)
+    if damage == "zeros":  # a well-formed box of the right shape, but not the generated one
+        np.save(path, np.zeros_like(box))
+    elif damage == "truncated":
+        path.write_bytes(path.read_bytes()[:1000])
+    else:
+        path.with_suffix(".json").unlink()
+    with pytest.warns(UserWarning, match=str(path.name)):
+        again, path2 = load_or_generate(_spec(), tmp_path)
+    assert path2 == path and np.array_equal(again, box)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["sha256"] == box_checksum(box)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a whole box loads without a warning
+        assert np.array_equal(load_or_generate(_spec(), tmp_path)[0], box)

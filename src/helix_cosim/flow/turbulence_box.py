@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -115,10 +116,38 @@ def generate_mann_box(spec: MannBoxSpec) -> np.ndarray:
     return uvw.astype(np.float32)
 
 
+def box_checksum(box: np.ndarray) -> str:
+    """SHA-256 of the box's float32 bytes (hex)."""
+    return hashlib.sha256(np.ascontiguousarray(box, dtype=np.float32).tobytes()).hexdigest()
+
+
+def _cached_box(path: Path, spec: MannBoxSpec) -> tuple[np.ndarray | None, str]:
+    """The cached box if it is whole and the one its metadata describes, else (None, why)."""
+    meta_path = path.with_suffix(".json")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError):
+        return None, f"its metadata {meta_path.name} is missing or unreadable"
+    try:
+        box = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        return None, f"it cannot be read ({type(exc).__name__}: {exc})"
+    if box.shape != (3, spec.nx, spec.ny, spec.nz) or box.dtype != np.float32:
+        want = (3, spec.nx, spec.ny, spec.nz)
+        return None, f"it has shape {box.shape} {box.dtype}, expected {want} float32"
+    if meta.get("key") != spec.key() or meta.get("sha256") != box_checksum(box):
+        return None, "its checksum does not match its metadata (damaged or replaced)"
+    return box, ""
+
+
 def load_or_generate(
     spec: MannBoxSpec, cache_dir: str | Path | None = None
 ) -> tuple[np.ndarray, Path]:
     """The box for ``spec`` from the cache, generating and storing it on a miss.
+
+    A cached box is used only when its shape, its key (every generation parameter) and the
+    SHA-256 of its bytes match the metadata written with it; a damaged or replaced box (a
+    truncated file, a box of zeros) is regenerated with a warning that names the file.
 
     Returns:
         (box, path of the cached .npy file).
@@ -127,13 +156,17 @@ def load_or_generate(
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"mann_{spec.key()}.npy"
     if path.exists():
-        box = np.load(path, mmap_mode=None)
-        if box.shape == (3, spec.nx, spec.ny, spec.nz):
+        box, why = _cached_box(path, spec)
+        if box is not None:
             return box, path
+        warnings.warn(f"turbulence box cache {path}: {why}; regenerating it", stacklevel=2)
     box = generate_mann_box(spec)
+    meta = {**asdict(spec), "key": spec.key(), "shape": list(box.shape),
+            "sha256": box_checksum(box)}  # fmt: skip
+    tmp_meta = path.with_suffix(f".tmp{os.getpid()}.json")
+    tmp_meta.write_text(json.dumps(meta, indent=2))
+    os.replace(tmp_meta, path.with_suffix(".json"))
     tmp = path.with_suffix(f".tmp{os.getpid()}.npy")
     np.save(tmp, box)
     os.replace(tmp, path)  # atomic: a concurrent reader never sees a half-written file
-    meta = {**asdict(spec), "key": spec.key(), "shape": list(box.shape)}
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
     return box, path
