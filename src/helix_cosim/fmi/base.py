@@ -8,18 +8,41 @@ the FMI bookkeeping once:
   start) and stored in one dict, so the unit post-processor of ``fmi.build`` can read them;
 * in initialisation mode every ``getReal`` sees outputs consistent with the parameters and
   inputs set so far (any master's initial-value propagation works, ours and libcosim's);
-* an exception in a step is logged with its message (fmpy reports only "fatal" otherwise);
-* FMU state save/restore pickles the whole physics object, so rollback is exact.
+* the FMI 2.0 co-simulation state machine is enforced (:class:`Phase`), and every call is
+  checked before it acts: value references and types, finite values, step size in
+  (0, :attr:`HelixFmuBase.max_step_size`], the communication point equal to the FMU's time.
+  A refused call or an exception in the physics is logged (``logStatusError``, with the
+  reason) and returns an error status; after a failure in the physics the instance only
+  answers getters, ``fmi2SetFMUstate``, ``fmi2Reset`` and ``fmi2FreeInstance``;
+* FMU state save/restore is exact (a deep copy in memory); serialised states are data only
+  (``fmi/fmu_state.py``), never pickle.
+
+**pythonfmu 0.7's wrapper and Python exceptions.** Its C++ side turns every exception raised
+into a Python method it calls into ``fmi2Fatal`` (there is no way to return ``fmi2Error``) and,
+in ``handle_py_exception``, releases one reference each to the FMU class, the instance and
+its log queue (``cleanPyObject``) without forgetting them; ``fmi2FreeInstance`` releases them
+again. Unguarded, the instance is freed by the first exception: the next call uses freed
+memory (the reported segfaults) and the free corrupts the heap. :func:`_fmi_refusal` therefore
+takes one extra reference to each of the three objects before an exception leaves a method
+(:func:`_wrapper_keep_alive`), so the instance stays valid after ``fmi2Fatal``; the price is a
+small leak per refused call. State handles given to the master are kept alive the same way,
+so a freed (even doubly freed) state is recognised and refused instead of read from freed
+memory.
 """
 
 from __future__ import annotations
 
 import copy
+import ctypes
 import json
-import pickle
+import math
 import sys
 import traceback
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
+from functools import wraps
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -27,6 +50,8 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variabili
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from helix_cosim import __version__
+from helix_cosim.fmi import fmu_state
+from helix_cosim.fmi.native import guard_library_exit
 
 CAUSALITIES = ("parameter", "input", "output")
 
@@ -39,6 +64,47 @@ CAUSALITIES = ("parameter", "input", "output")
 #: Every execution of a class statement below adds one reference here, so each
 #: instantiation brings the reference it takes away.
 _PYTHONFMU_GLOBALS_GUARD: list[dict] = []
+
+_py_incref = ctypes.pythonapi.Py_IncRef
+_py_incref.argtypes = [ctypes.py_object]
+_py_incref.restype = None
+
+#: every live adapter instance (weakly), for refusals in the class-level state functions
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+
+
+#: (log queue, message) of class-level refusals logged to instances that were not the caller
+_STRAY_MESSAGES: list[tuple[list, Any]] = []
+
+
+def _purge_stray_messages() -> None:
+    """Remove class-level refusal messages that the calling instance did not deliver: the
+    wrapper flushed the caller's queue right after the refusal, the others still hold them."""
+    for queue, msg in _STRAY_MESSAGES:
+        if msg in queue:
+            queue.remove(msg)
+    _STRAY_MESSAGES.clear()
+
+
+def _wrapper_keep_alive(*objects: object) -> None:
+    """Take one reference to each object that is never given back: it stands for the one the
+    pythonfmu wrapper releases when the exception now being raised reaches it."""
+    for obj in objects:
+        _py_incref(obj)
+
+
+class FmiCallRefused(RuntimeError):
+    """An FMI call this instance does not carry out; the message says why."""
+
+
+class Phase(Enum):
+    """FMI 2.0 co-simulation states of an instance."""
+
+    INSTANTIATED = "instantiated"
+    INITIALIZATION = "initialization mode"
+    STEP_COMPLETE = "initialized"
+    TERMINATED = "terminated"
+    FAILED = "failed"
 
 
 @dataclass(frozen=True)
@@ -118,15 +184,115 @@ def _make_variable(spec: VariableSpec, values: dict[str, Any]) -> Real | String:
     )
 
 
+def _fmi_call(name: str) -> Callable:
+    """Decorator for a method the wrapper calls: any exception becomes a logged, guarded
+    refusal (:meth:`HelixFmuBase._refusal`)."""
+    def decorate(method: Callable) -> Callable:
+        @wraps(method)
+        def call(self: HelixFmuBase, *args: Any) -> Any:
+            if _STRAY_MESSAGES:
+                _purge_stray_messages()
+            try:
+                return method(self, *args)
+            except Exception as exc:  # noqa: BLE001 - every failure must be reported
+                raise self._refusal(name, exc) from None
+        return call
+    return decorate
+
+
+# -- FMU state handles ------------------------------------------------------------------------
+#: references taken (and never given back) on every state handle: one for the master's
+#: fmi2FreeFMUstate, one spare for a second free of the same state
+_HANDLE_KEEP = 2
+
+
+class _StateHandle:
+    """What ``fmi2GetFMUstate`` hands out: the saved state (``payload``) of one FMU class.
+    Handles are never freed (:data:`_HANDLE_KEEP`); once the master has freed one its payload is
+    dropped and it is refused."""
+
+    __slots__ = ("model", "payload", "blob", "released", "__weakref__")
+
+    def __init__(self, model: str, payload: dict[str, Any] | None,
+                 blob: bytes | None = None) -> None:
+        self.model = model
+        self.payload = payload
+        self.blob = blob
+        self.released = False
+
+
+_OPEN_HANDLES: list[weakref.ref] = []
+_RELEASED_REFCOUNT: list[int] = []  # calibrated once: refcount seen in a check when released
+
+
+def _keep_handle(handle: _StateHandle) -> _StateHandle:
+    for _ in range(_HANDLE_KEEP):
+        _py_incref(handle)
+    _OPEN_HANDLES.append(weakref.ref(handle))
+    return handle
+
+
+class _Probe:
+    """Measures an argument's reference count with the same shape of call as the wrapper's
+    calls of the state functions (a bound method, one positional argument from a tuple)."""
+
+    def count(self, state: object) -> int:
+        return sys.getrefcount(state)
+
+
+def _released_refcount() -> int:
+    """The reference count a state function sees for a handle the master no longer holds:
+    measured on a probe handle kept exactly like real ones, through the same call path."""
+    if not _RELEASED_REFCOUNT:
+        probe = _StateHandle("probe", None)
+        for _ in range(_HANDLE_KEEP):
+            _py_incref(probe)
+        args = (probe,)
+        del probe
+        _RELEASED_REFCOUNT.append(_Probe().count(*args))
+    return _RELEASED_REFCOUNT[0]
+
+
+def _open_refcount(ref: weakref.ref) -> int:
+    handle = ref()
+    return sys.getrefcount(handle)
+
+
+def _sweep_released_handles() -> None:
+    """Drop the payload of every handle the master has freed (memory of old states)."""
+    if not _OPEN_HANDLES:
+        return
+    probe = _StateHandle("probe", None)
+    for _ in range(_HANDLE_KEEP):
+        _py_incref(probe)
+    ref = weakref.ref(probe)
+    del probe
+    released = _open_refcount(ref)
+    for ref in list(_OPEN_HANDLES):
+        if _open_refcount(ref) <= released:
+            _release(ref())
+            _OPEN_HANDLES.remove(ref)
+
+
+def _release(handle: _StateHandle | None) -> None:
+    if handle is not None:
+        handle.payload = None
+        handle.blob = None
+        handle.released = True
+
+
 class HelixFmuBase(Fmi2Slave):
-    """Common FMI behaviour; subclasses implement the four hooks below.
+    """Common FMI behaviour; subclasses implement the hooks below.
 
     Hooks:
       * :meth:`variable_specs` -> list of :class:`VariableSpec` (class method, cheap);
       * :meth:`_initialize` builds the physics object from the current parameters and inputs
         and writes the initial outputs;
       * :meth:`_step` advances from ``t`` to ``t + h`` and writes the outputs;
-      * :attr:`fmu_description` one-line text for modelDescription.xml.
+      * :meth:`_terminate` releases resources (files) at ``fmi2Terminate``;
+      * :attr:`fmu_description` one-line text for modelDescription.xml;
+      * :attr:`max_step_size` the longest communication step one ``doStep`` accepts [s]
+        (bounds the work of one call; a master splits longer intervals).
     """
 
     author = "helix-cosim developers"
@@ -136,6 +302,8 @@ class HelixFmuBase(Fmi2Slave):
     #: default experiment (start, stop, step) [s], shown by ``fmpy info`` and used by
     #: ``fmpy simulate``
     default_experiment_times: ClassVar[tuple[float, float, float]] = (0.0, 100.0, 0.1)
+    #: longest step one doStep carries out [s]; longer steps are refused
+    max_step_size: ClassVar[float] = 10.0
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -154,9 +322,12 @@ class HelixFmuBase(Fmi2Slave):
         self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop,
                                                     step_size=step)
         self._values: dict[str, Any] = {}
-        self._in_init = False
+        self._phase = Phase.INSTANTIATED
+        self._failure = ""
         self._dirty = True
         self._model: Any = None
+        self._start_time: float | None = None
+        self._time: float | None = None
         for spec in self.variable_specs():
             if spec.name in self._values:
                 raise ValueError(f"{type(self).__name__}: variable {spec.name!r} declared twice")
@@ -164,6 +335,8 @@ class HelixFmuBase(Fmi2Slave):
                                        else float(spec.start))
             self.register_variable(_make_variable(spec, self._values), nested=False)
         self._apply_build_parameters(kwargs.get("resources"))
+        guard_library_exit(kwargs.get("resources"), type(self).__name__)
+        _LIVE.add(self)
 
     def _apply_build_parameters(self, resources: str | None) -> None:
         """Start values tuned at build time (``resources/<Model>.parameters.json``)."""
@@ -183,6 +356,9 @@ class HelixFmuBase(Fmi2Slave):
     def _step(self, t: float, h: float) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _terminate(self) -> None:
+        """Release resources at fmi2Terminate (default: nothing)."""
+
     # -- helpers for subclasses --------------------------------------------------------------
     def value(self, name: str) -> Any:
         """Current value of variable ``name`` (float, or str for string parameters)."""
@@ -195,70 +371,351 @@ class HelixFmuBase(Fmi2Slave):
             if name in values:
                 values[name] = float(val)
 
-    # -- FMI life cycle ----------------------------------------------------------------------
-    def enter_initialization_mode(self) -> None:
-        self._in_init = True
-        self._dirty = True
+    # -- refusals and failures ---------------------------------------------------------------
+    def _label(self) -> str:
+        return f"{type(self).__name__} '{self.instance_name}'"
 
-    def exit_initialization_mode(self) -> None:
-        self._guarded(self._initialize)
-        self._in_init = False
-        self._dirty = False
+    def _refusal(self, call: str, exc: Exception) -> FmiCallRefused:
+        """Log why ``call`` failed and make the instance survive the wrapper's clean-up; the
+        exception to raise. An exception from the physics (not a refused argument) also puts
+        the instance into :attr:`Phase.FAILED`."""
+        if isinstance(exc, FmiCallRefused):
+            reason = str(exc).removeprefix(f"{call}: ")
+            detail = ""
+        else:
+            reason = f"{type(exc).__name__}: {exc}"
+            detail = "\n" + traceback.format_exc()
+            self._fail(f"{call}: {reason}")
+        self.log(f"{self._label()}: {call} refused: {reason}{detail}", status=Fmi2Status.error)
+        _wrapper_keep_alive(self, type(self), self.log_queue)
+        return FmiCallRefused(f"{self._label()}: {call}: {reason}")
 
-    def get_real(self, vrs: list[int]) -> list[float]:
-        if self._in_init and self._dirty:
-            self._guarded(self._initialize)
-            self._dirty = False
-        return super().get_real(vrs)
+    def _fail(self, reason: str) -> None:
+        """Enter :attr:`Phase.FAILED` (the physics may be inconsistent now)."""
+        if self._phase is not Phase.FAILED:
+            self._phase = Phase.FAILED
+            self._failure = reason
 
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        super().set_real(vrs, values)
-        if self._in_init:
-            self._dirty = True
+    def _require(self, call: str, *phases: Phase) -> None:
+        """Refuse ``call`` unless the instance is in one of ``phases``."""
+        if self._phase in phases:
+            return
+        if self._phase is Phase.FAILED:
+            raise FmiCallRefused(f"{call} after a failure ({self._failure}); only getters, "
+                                 "fmi2SetFMUstate, fmi2Reset and fmi2FreeInstance are allowed")
+        hint = {Phase.INSTANTIATED: "before initialisation (call fmi2EnterInitializationMode "
+                                    "and fmi2ExitInitializationMode first)",
+                Phase.INITIALIZATION: "in initialization mode (call "
+                                      "fmi2ExitInitializationMode first)",
+                Phase.STEP_COMPLETE: "after initialisation",
+                Phase.TERMINATED: "after fmi2Terminate"}[self._phase]
+        raise FmiCallRefused(f"{call} is not allowed {hint}")
 
-    def set_string(self, vrs: list[int], values: list[str]) -> None:
-        super().set_string(vrs, values)
-        if self._in_init:
-            self._dirty = True
-
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._model is None:
-            self._guarded(self._initialize)
-        self._guarded(self._step, current_time, step_size)
-        return True
-
-    def _guarded(self, fn: Any, *args: Any) -> None:
-        """Run ``fn``; on error log the message and traceback so the master can show it."""
+    def _run_physics(self, fn: Callable, *args: Any) -> None:
+        """Run a physics hook; an exception marks the instance failed (and is re-raised)."""
         try:
             fn(*args)
         except Exception as exc:
-            self.log(
-                f"{type(self).__name__} '{self.instance_name}': {type(exc).__name__}: {exc}\n"
-                + traceback.format_exc(),
-                status=Fmi2Status.error,
-            )
+            self._fail(f"{type(exc).__name__}: {exc}")
             raise
 
+    def _check_refs(self, call: str, vrs: list[int], kind: type) -> None:
+        """Every value reference exists and is of the pythonfmu variable ``kind``."""
+        n = len(self.vars)
+        for vr in vrs:
+            var = self.vars.get(vr) if isinstance(vr, int) else None
+            if var is None:
+                raise FmiCallRefused(f"{call}: value reference {vr} does not exist "
+                                     f"(this FMU has 0..{n - 1})")
+            if not isinstance(var, kind):
+                raise FmiCallRefused(f"{call}: value reference {vr} ({var.name}) is not a "
+                                     f"{kind.__name__} variable")
+
+    # -- FMI life cycle ----------------------------------------------------------------------
+    @_fmi_call("fmi2SetupExperiment")
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self._require("fmi2SetupExperiment", Phase.INSTANTIATED)
+        if not math.isfinite(start_time):
+            raise FmiCallRefused(f"fmi2SetupExperiment: start time {start_time} is not finite")
+        if stop_time is not None and not stop_time >= start_time:
+            raise FmiCallRefused(f"fmi2SetupExperiment: stop time {stop_time} is before the "
+                                 f"start time {start_time}")
+        self._start_time = float(start_time)
+
+    @_fmi_call("fmi2EnterInitializationMode")
+    def enter_initialization_mode(self) -> None:
+        self._require("fmi2EnterInitializationMode", Phase.INSTANTIATED)
+        self._phase = Phase.INITIALIZATION
+        self._dirty = True
+
+    @_fmi_call("fmi2ExitInitializationMode")
+    def exit_initialization_mode(self) -> None:
+        self._require("fmi2ExitInitializationMode", Phase.INITIALIZATION)
+        self._run_physics(self._initialize)
+        self._phase = Phase.STEP_COMPLETE
+        self._dirty = False
+        self._time = self._start_time
+
+    @_fmi_call("fmi2DoStep")
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self._require("fmi2DoStep", Phase.STEP_COMPLETE)
+        self._check_step(current_time, step_size)
+        self._run_physics(self._step, current_time, step_size)
+        self._time = current_time + step_size
+        return True
+
+    def _check_step(self, t: float, h: float) -> None:
+        """Refuse a non-finite, non-positive or too long step, and a communication point that
+        is not the FMU's current time (going backwards or skipping an interval)."""
+        if not (math.isfinite(t) and math.isfinite(h)):
+            raise FmiCallRefused(f"fmi2DoStep: current time {t} and step size {h} must be "
+                                 "finite")
+        if h <= 0.0:
+            raise FmiCallRefused(f"fmi2DoStep: step size {h} s must be > 0")
+        if h > self.max_step_size:
+            raise FmiCallRefused(
+                f"fmi2DoStep: step size {h:g} s exceeds this FMU's limit of "
+                f"{self.max_step_size:g} s per doStep (max_step_size; split the step)")
+        now = self._time
+        if now is not None and abs(t - now) > 1e-9 * max(1.0, abs(now), h):
+            what = "goes backwards" if t < now else "skips an interval"
+            raise FmiCallRefused(f"fmi2DoStep: communication point t = {t!r} s {what}: the "
+                                 f"FMU is at t = {now!r} s")
+
+    @_fmi_call("fmi2Terminate")
+    def terminate(self) -> None:
+        if self._phase is Phase.TERMINATED:
+            return
+        if self._phase is Phase.FAILED:
+            try:  # best effort: flush what can be flushed, the instance stays failed
+                self._terminate()
+            except Exception as exc:  # noqa: BLE001
+                self.log(f"{self._label()}: fmi2Terminate after a failure: {exc}",
+                         status=Fmi2Status.warning)
+            return
+        self._run_physics(self._terminate)
+        self._phase = Phase.TERMINATED
+
+    # -- getters and setters -----------------------------------------------------------------
+    @_fmi_call("fmi2GetReal")
+    def get_real(self, vrs: list[int]) -> list[float]:
+        self._check_refs("fmi2GetReal", vrs, Real)
+        if self._phase is Phase.INITIALIZATION and self._dirty:
+            self._run_physics(self._initialize)
+            self._dirty = False
+        return super().get_real(vrs)
+
+    @_fmi_call("fmi2SetReal")
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._require("fmi2SetReal", Phase.INSTANTIATED, Phase.INITIALIZATION,
+                      Phase.STEP_COMPLETE)
+        self._check_settable("fmi2SetReal", vrs, Real)
+        for vr, value in zip(vrs, values, strict=True):
+            if not (isinstance(value, float | int) and math.isfinite(value)):
+                raise FmiCallRefused(f"fmi2SetReal: {self.vars[vr].name} = {value!r} is not a "
+                                     "finite number")
+        super().set_real(vrs, values)
+        if self._phase is Phase.INITIALIZATION:
+            self._dirty = True
+
+    def _check_settable(self, call: str, vrs: list[int], kind: type) -> None:
+        self._check_refs(call, vrs, kind)
+        for vr in vrs:
+            if self.vars[vr].setter is None:
+                raise FmiCallRefused(f"{call}: {self.vars[vr].name} is an output and cannot "
+                                     "be set")
+
+    @_fmi_call("fmi2GetString")
+    def get_string(self, vrs: list[int]) -> list[str]:
+        self._check_refs("fmi2GetString", vrs, String)
+        return super().get_string(vrs)
+
+    @_fmi_call("fmi2SetString")
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._require("fmi2SetString", Phase.INSTANTIATED, Phase.INITIALIZATION,
+                      Phase.STEP_COMPLETE)
+        self._check_settable("fmi2SetString", vrs, String)
+        super().set_string(vrs, values)
+        if self._phase is Phase.INITIALIZATION:
+            self._dirty = True
+
+    @staticmethod
+    def _none_of_type(call: str, vrs: list[int], kind: str) -> None:
+        """Our FMUs have no Integer or Boolean variables: any reference is refused."""
+        if vrs:
+            raise FmiCallRefused(f"{call}: value reference {vrs[0]} is not an {kind} "
+                                 f"variable (this FMU has none)")
+
+    @_fmi_call("fmi2GetInteger")
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        self._none_of_type("fmi2GetInteger", vrs, "Integer")
+        return []
+
+    @_fmi_call("fmi2SetInteger")
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._none_of_type("fmi2SetInteger", vrs, "Integer")
+
+    @_fmi_call("fmi2GetBoolean")
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        self._none_of_type("fmi2GetBoolean", vrs, "Boolean")
+        return []
+
+    @_fmi_call("fmi2SetBoolean")
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._none_of_type("fmi2SetBoolean", vrs, "Boolean")
+
     # -- exact state save/restore ------------------------------------------------------------
-    def _get_fmu_state(self) -> dict[str, Any]:
-        return {
-            "values": dict(self._values),
-            "model": copy.deepcopy(self._model),
-            "in_init": self._in_init,
-            "dirty": self._dirty,
-        }
+    def _snapshot(self) -> dict[str, Any]:
+        """Everything a state restores: variable values, the physics object, FMI bookkeeping."""
+        return {"values": dict(self._values), "model": copy.deepcopy(self._model),
+                "phase": self._phase.value, "failure": self._failure, "dirty": self._dirty,
+                "start_time": self._start_time, "time": self._time}
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        self._values.clear()
-        self._values.update(state["values"])
-        self._model = copy.deepcopy(state["model"])
-        self._in_init = state["in_init"]
-        self._dirty = state["dirty"]
+    @_fmi_call("fmi2GetFMUstate")
+    def _get_fmu_state(self) -> _StateHandle:
+        self._require("fmi2GetFMUstate", Phase.INSTANTIATED, Phase.INITIALIZATION,
+                      Phase.STEP_COMPLETE, Phase.TERMINATED)
+        _sweep_released_handles()
+        return _keep_handle(_StateHandle(type(self).__name__, self._snapshot()))
 
-    @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return pickle.dumps(state)
+    def _set_fmu_state(self, state: Any) -> None:
+        # the reference count is read first, before any local name adds to it
+        refs = sys.getrefcount(state)
+        try:
+            self._check_handle("fmi2SetFMUstate", state, refs)
+            self._restore(state.payload)
+        except Exception as exc:  # noqa: BLE001
+            raise self._refusal("fmi2SetFMUstate", _as_refusal(exc)) from None
 
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        return pickle.loads(state)
+    def _check_handle(self, call: str, state: Any, refs: int) -> None:
+        """Refuse anything but a live state of this FMU class."""
+        if not isinstance(state, _StateHandle):
+            raise FmiCallRefused(f"{call}: not an FMU state of this FMU")
+        if state.released or refs <= _released_refcount():
+            _release(state)
+            raise FmiCallRefused(f"{call}: this FMU state was freed (fmi2FreeFMUstate)")
+        if state.model != type(self).__name__:
+            raise FmiCallRefused(f"{call}: the state belongs to {state.model}, not "
+                                 f"{type(self).__name__}")
+
+    def _restore(self, payload: dict[str, Any]) -> None:
+        """Apply a payload: a deep copy in memory, or a checked tree loaded from bytes."""
+        if payload.get("loaded"):
+            self._restore_loaded(payload)
+        else:
+            self._values.clear()
+            self._values.update(payload["values"])
+            self._model = copy.deepcopy(payload["model"])
+        self._phase = Phase(payload["phase"])
+        self._failure = payload["failure"]
+        self._dirty = payload["dirty"]
+        self._start_time = payload["start_time"]
+        self._time = payload["time"]
+
+    def _restore_loaded(self, payload: dict[str, Any]) -> None:
+        """Rebuild the physics object from the saved parameters, then put the saved data into
+        it (structure checked); on any mismatch the instance is left as it was."""
+        old_values, old_model = dict(self._values), self._model
+        try:
+            self._values.update(payload["values"])
+            if payload["model"]["t"] == "n":
+                self._model = None
+            else:
+                self._initialize()
+                self._model = fmu_state.restore_tree(self._model, payload["model"])
+            self._values.update(payload["values"])
+        except Exception:
+            self._values.clear()
+            self._values.update(old_values)
+            self._model = old_model
+            raise
+
+    @classmethod
+    def _class_refusal(cls, call: str, exc: Exception) -> FmiCallRefused:
+        """A refusal in a class-level state function: the wrapper then releases references of
+        the calling instance, which is not known here, so every live instance of the class
+        keeps one (a leak of the others, never a crash)."""
+        reason = _as_refusal(exc)
+        _wrapper_keep_alive(cls)
+        for inst in list(_LIVE):
+            if type(inst) is cls:
+                _wrapper_keep_alive(inst, inst.log_queue)
+                # the caller's queue is delivered by the wrapper now; the others' are purged
+                inst.log(f"{inst._label()}: {call} refused: {reason}", status=Fmi2Status.error)
+                _STRAY_MESSAGES.append((inst.log_queue, inst.log_queue[-1]))
+        return FmiCallRefused(f"{cls.__name__}: {call}: {reason}")
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state: Any) -> bytes:
+        refs = sys.getrefcount(state)
+        try:
+            cls._check_class_handle("fmi2SerializeFMUstate", state, refs)
+            if state.blob is None:
+                state.blob = cls._encode_state(state.payload)
+            return state.blob
+        except Exception as exc:  # noqa: BLE001
+            raise cls._class_refusal("fmi2SerializeFMUstate", exc) from None
+
+    @classmethod
+    def _check_class_handle(cls, call: str, state: Any, refs: int) -> None:
+        if not isinstance(state, _StateHandle) or state.model != cls.__name__:
+            raise FmiCallRefused(f"{call}: not an FMU state of {cls.__name__}")
+        if state.released or refs <= _released_refcount():
+            _release(state)
+            raise FmiCallRefused(f"{call}: this FMU state was freed (fmi2FreeFMUstate)")
+
+    @classmethod
+    def _encode_state(cls, payload: dict[str, Any]) -> bytes:
+        header = {"fmu": cls.__name__, "package_version": __version__,
+                  **{k: payload[k] for k in ("values", "phase", "failure", "dirty",
+                                             "start_time", "time")}}
+        try:
+            return fmu_state.encode(header, payload["model"])
+        except fmu_state.StateError as exc:
+            raise FmiCallRefused(f"the state cannot be serialised: {exc}") from None
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, state: bytes) -> _StateHandle:
+        try:
+            payload = cls._decode_state(state)
+        except Exception as exc:  # noqa: BLE001
+            raise cls._class_refusal("fmi2DeSerializeFMUstate", exc) from None
+        _sweep_released_handles()
+        return _keep_handle(_StateHandle(cls.__name__, payload, bytes(state)))
+
+    @classmethod
+    def _decode_state(cls, blob: bytes) -> dict[str, Any]:
+        """Parse and check serialised bytes (data only) against this FMU class."""
+        try:
+            doc = fmu_state.decode(blob)
+        except fmu_state.StateError as exc:
+            raise FmiCallRefused(f"refused: {exc}") from None
+        if doc.get("fmu") != cls.__name__:
+            raise FmiCallRefused(f"refused: the state is of FMU {doc.get('fmu')!r}, not "
+                                 f"{cls.__name__}")
+        specs = {s.name: s for s in cls.variable_specs()}
+        values = doc.get("values")
+        if not isinstance(values, dict) or set(values) != set(specs):
+            raise FmiCallRefused("refused: the saved variables are not this FMU's")
+        for name, v in values.items():
+            want = str if specs[name].kind == "string" else (float, int)
+            if not isinstance(v, want) or isinstance(v, bool):
+                raise FmiCallRefused(f"refused: saved {name} = {v!r} has the wrong type")
+        if doc.get("phase") not in {p.value for p in Phase}:
+            raise FmiCallRefused(f"refused: unknown phase {doc.get('phase')!r}")
+        for key in ("start_time", "time"):
+            if doc.get(key) is not None and not isinstance(doc[key], float | int):
+                raise FmiCallRefused(f"refused: {key} = {doc[key]!r} is not a number")
+        return {"loaded": True, "values": {k: (v if isinstance(v, str) else float(v))
+                                           for k, v in values.items()},
+                "model": doc["model"], "phase": doc["phase"],
+                "failure": str(doc.get("failure", "")), "dirty": bool(doc.get("dirty")),
+                "start_time": doc.get("start_time"), "time": doc.get("time")}
+
+
+def _as_refusal(exc: Exception) -> Exception:
+    """A refusal as is; any other exception keeps its type name in the message."""
+    if isinstance(exc, FmiCallRefused):
+        return exc
+    return FmiCallRefused(f"{type(exc).__name__}: {exc}")

@@ -15,6 +15,8 @@ import math
 import os
 from typing import ClassVar
 
+# first: the persistent numba cache must be in place before the flow kernels are compiled
+import helix_cosim.fmi.kernel_cache  # noqa: F401
 from helix_cosim.flow.config import FlowConfig
 from helix_cosim.flow.grid import Grid
 from helix_cosim.flow.model import FlowModel
@@ -61,6 +63,8 @@ class FlowFmuBase(HelixFmuBase):
     fmu_description = "helix-cosim compact LES flow field with actuator-disk rotors"
 
     default_experiment_times = (0.0, 60.0, 0.8)
+    #: longest doStep [s] (at most 60 s / les_dt LES steps in one call)
+    max_step_size = 60.0
 
     @classmethod
     def variable_specs(cls) -> list[VariableSpec]:
@@ -183,6 +187,6 @@ class FlowFmuBase(HelixFmuBase):
             raise
         self._publish()
 
-    def terminate(self) -> None:
+    def _terminate(self) -> None:
         if self._model is not None:
             self._model.close()
