@@ -14,7 +14,6 @@ from helix_cosim.study.cases import StudySettings, study_runs
 from helix_cosim.study.report import analyze_study
 from helix_cosim.study.runner import (
     CASE_FILE,
-    fmu_digest,
     is_complete,
     run_folder_name,
     run_study,
@@ -29,9 +28,11 @@ def _runs() -> list:
     return [r for r in study_runs(TINY, cases=("ccw4",), sets=("caseII",)) if r.layout == "1T"]
 
 
-def _folder(root: Path, run, fmu_dir: Path) -> Path:  # type: ignore[no-untyped-def]
-    """The run's folder in a study run with freeze_code=False."""
-    return root / "runs" / run_folder_name(run, fmu_digest(fmu_dir) + "-live")
+def _folder(root: Path, run) -> Path:  # type: ignore[no-untyped-def]
+    """The run's folder in the module's study (freeze_code=False): named by its identity,
+    which includes the digest of the FMUs the study froze."""
+    (frozen,) = root.glob("fmus_*")
+    return root / "runs" / run_folder_name(run, frozen.name[len("fmus_") :] + "-live")
 
 
 @pytest.fixture(scope="module")
@@ -74,10 +75,10 @@ def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
         assert pattern.search(line), line
 
 
-def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list], fmu_dir: Path) -> None:
+def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:
     root, _ = study
     for run in _runs():
-        folder = _folder(root, run, fmu_dir)
+        folder = _folder(root, run)
         for name in (
             "timeseries.nc",
             "run.json",
@@ -95,7 +96,7 @@ def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list], fmu_di
     frozen = [p for p in root.iterdir() if p.name.startswith("fmus_")]
     assert len(frozen) == 1 and any(frozen[0].glob("*.fmu"))
     assert (frozen[0] / "code" / "helix_cosim" / "cosim" / "runner.py").is_file()
-    scenario = json.loads((_folder(root, _runs()[0], fmu_dir) / "scenario.json").read_text())
+    scenario = json.loads((_folder(root, _runs()[0]) / "scenario.json").read_text())
     assert Path(scenario["simulation"]["fmu_dir"]) == frozen[0]
 
 
@@ -104,10 +105,10 @@ def test_finished_runs_are_not_recomputed_and_interrupted_ones_are(
 ) -> None:
     root, _ = study
     greedy, ccw = sorted(_runs(), key=lambda r: r.case != "greedy")
-    g_nc = _folder(root, greedy, fmu_dir) / "timeseries.nc"
+    g_nc = _folder(root, greedy) / "timeseries.nc"
     mtime = g_nc.stat().st_mtime_ns
     # an interrupted run: its folder never got renamed, a partial one lies around
-    ccw_folder = _folder(root, ccw, fmu_dir)
+    ccw_folder = _folder(root, ccw)
     partial = root / "runs" / ".partial" / ccw_folder.name
     shutil.move(ccw_folder, partial)
     (partial / "run.json").write_text('{"status": "running"}')
@@ -120,7 +121,7 @@ def test_finished_runs_are_not_recomputed_and_interrupted_ones_are(
     }
     assert outcomes == {greedy.run_id: "skipped", ccw.run_id: "completed"}
     assert "1 already complete, 1 to simulate" in messages[0]
-    assert f"  reuse   {_folder(root, greedy, fmu_dir).name}" in messages
+    assert f"  reuse   {_folder(root, greedy).name}" in messages
     assert f"  compute {ccw_folder.name} (not run yet)" in messages
     assert g_nc.stat().st_mtime_ns == mtime
     assert not partial.exists()
@@ -129,12 +130,10 @@ def test_finished_runs_are_not_recomputed_and_interrupted_ones_are(
     assert study_file["invocations"][1]["simulated"] == [ccw.run_id]
 
 
-def test_a_run_with_another_identity_is_recomputed(
-    study: tuple[Path, list], fmu_dir: Path
-) -> None:
+def test_a_run_with_another_identity_is_recomputed(study: tuple[Path, list]) -> None:
     root, _ = study
     run = _runs()[0]
-    folder = _folder(root, run, fmu_dir)
+    folder = _folder(root, run)
     case = json.loads((folder / CASE_FILE).read_text())
     assert is_complete(folder, case["hash"])
     assert not is_complete(folder, "0" * 16)
