@@ -353,7 +353,7 @@ def _finish(active: _Active, root: Path) -> RunOutcome:
     h = identity_hash(active.identity)
     case = {"run_id": run.run_id, "hash": h, "identity": active.identity, "status": "failed",
             "wall_time_s": wall, "error": None, "exit_code": active.proc.returncode}
-    (partial / CASE_FILE).write_text(json.dumps(case, indent=2))
+    (partial / CASE_FILE).write_text(json.dumps(case, indent=2))  # completion_problem reads it
     problem = completion_problem(partial, h)
     if problem is None:
         case["status"] = "completed"
