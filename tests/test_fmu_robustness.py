@@ -223,3 +223,13 @@ def test_freed_state_is_refused_not_read(probe: tuple[str, dict]) -> None:
     assert _refused(rec["refused_again"])  # freed twice: still refused, no crash
     assert "this FMU state was freed" in _reasons(out, "freed_state")
     assert rec["after"]["status"] == FMI_OK
+
+
+def test_messages_are_printf_safe() -> None:
+    """FMI log messages are printf formats (fmpy's proxy formats them): a '%s' in an
+    exception text must not make the master read a missing argument."""
+    from helix_cosim.fmi.helix_controller_greedy import HelixControllerGreedy
+
+    fmu = HelixControllerGreedy(instance_name="fmt", resources=None)
+    fmu.log("rated at 100 % of %s")
+    assert fmu.log_queue[-1].msg == "rated at 100 %% of %%s"

@@ -371,6 +371,12 @@ class HelixFmuBase(Fmi2Slave):
             if name in values:
                 values[name] = float(val)
 
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None,
+            debug: bool | None = None) -> None:
+        """Queue a message for the master's logger. FMI messages are printf formats (fmpy's
+        proxy formats them), so every ``%`` is doubled."""
+        super().log(msg.replace("%", "%%"), status=status, category=category, debug=debug)
+
     # -- refusals and failures ---------------------------------------------------------------
     def _label(self) -> str:
         return f"{type(self).__name__} '{self.instance_name}'"
