@@ -85,8 +85,25 @@ def test_ladder_rows_recover_known_gains_and_the_verdict_follows_the_criterion()
     assert ccw["wake16"]["energy_5D_pct_se"] < 0.1  # the same noise in case and baseline
     v = verdict(rows)
     assert (v.coarse, v.fine) == ("wake16", "wake12.5") and v.converged
+    assert v.criterion_met and v.remaining == pytest.approx(1.0 * 0.1 / 0.9)
     rows = ladder_rows(_ladder({"wake20": 10.0, "wake16": 20.0, "wake12.5": 30.0}, rng))
-    assert not verdict(rows).converged
+    v = verdict(rows)
+    assert not v.criterion_met and not v.converged and v.remaining == float("inf")
+
+
+def test_a_criterion_met_only_through_a_large_error_with_a_steady_trend_is_not_convergence():
+    rng = np.random.default_rng(2)
+    recs = []
+    for cell, (level, gain) in zip((20.0, 16.0, 12.5), {"wake20": 22.0, "wake16": 31.5,
+                                                        "wake12.5": 40.0}.items(), strict=True):
+        base = 300.0 * (1 + 0.05 * rng.standard_normal(2000))
+        slow = np.repeat(rng.standard_normal(10), 200)  # correlated over ~an excitation period
+        noisy = base * (1 + gain / 100) * (1 + 0.25 * (slow - slow.mean()))  # a large SE
+        recs += [_record(level, "caseII", "greedy", 1, base, cell),
+                 _record(level, "caseII", "ccw4", 1, noisy, cell)]  # fmt: skip
+    v = verdict(ladder_rows(recs))
+    assert v.se_combined > abs(v.gain_fine - v.gain_coarse)  # the SE branch of the criterion
+    assert v.criterion_met and v.remaining > 10.0 and not v.converged
 
 
 def test_ladder_csv_has_the_issue_columns(tmp_path: Path) -> None:

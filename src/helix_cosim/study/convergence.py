@@ -324,7 +324,14 @@ class Verdict:
     Attributes:
         coarse, fine: the two levels compared.
         gain_coarse, gain_fine, se_combined: gains [%] and their combined standard error.
-        converged: |difference| < TOLERANCE_FRACTION |gain_fine| or < se_combined.
+        criterion_met: |difference| < TOLERANCE_FRACTION |gain_fine| or < se_combined (the
+            criterion fixed before the runs).
+        remaining: where three or more levels exist, the change still to come if the last
+            two changes continue geometrically (d2 r / (1 - r), r = d2 / d1; infinite when
+            the changes do not shrink) [points]; None with two levels.
+        converged: the criterion is met and the trend agrees (remaining below
+            TOLERANCE_FRACTION |gain_fine|): a criterion met only through a large standard
+            error while the gain keeps moving by the same step is not convergence.
     """
 
     coarse: str
@@ -332,11 +339,27 @@ class Verdict:
     gain_coarse: float
     gain_fine: float
     se_combined: float
+    criterion_met: bool
+    remaining: float | None
     converged: bool
 
 
 #: the ladder's convergence criterion: relative change of the gain between the two finest
 TOLERANCE_FRACTION = 0.10
+
+
+def remaining_change(values: list[float]) -> float | None:
+    """Change still to come after the last of ``values`` if the last two changes continue
+    as a geometric series [same unit]; inf when they do not shrink, None for < 3 values."""
+    if len(values) < 3:
+        return None
+    d1, d2 = values[-2] - values[-3], values[-1] - values[-2]
+    if d2 == 0.0:
+        return 0.0
+    r = d2 / d1 if d1 != 0.0 else math.inf
+    if not 0.0 < r < 1.0:
+        return math.inf
+    return abs(d2) * r / (1.0 - r)
 
 
 def verdict(rows: list[dict[str, Any]], case: str = "ccw4") -> Verdict | None:
@@ -353,8 +376,11 @@ def verdict(rows: list[dict[str, Any]], case: str = "ccw4") -> Verdict | None:
     a, b = chosen[ladder[-2]], chosen[ladder[-1]]
     se = math.hypot(a["energy_5D_pct_se"], b["energy_5D_pct_se"])
     diff = abs(b["energy_5D_pct"] - a["energy_5D_pct"])
-    ok = diff < TOLERANCE_FRACTION * abs(b["energy_5D_pct"]) or diff < se
-    return Verdict(ladder[-2], ladder[-1], a["energy_5D_pct"], b["energy_5D_pct"], se, ok)
+    met = diff < TOLERANCE_FRACTION * abs(b["energy_5D_pct"]) or diff < se
+    rest = remaining_change([chosen[lv]["energy_5D_pct"] for lv in ladder])
+    trend_ok = rest is None or rest < TOLERANCE_FRACTION * abs(b["energy_5D_pct"])
+    return Verdict(ladder[-2], ladder[-1], a["energy_5D_pct"], b["energy_5D_pct"], se, met,
+                   rest, met and trend_ok)  # fmt: skip
 
 
 # ------------------------------------------------------------------ outputs
@@ -609,8 +635,15 @@ def write_report(rows: list[dict[str, Any]], docs: Path, figure: Path | None) ->
             f"{v.gain_fine:+.1f} % at `{v.fine}` (difference "
             f"{abs(v.gain_fine - v.gain_coarse):.1f} points, {TOLERANCE_FRACTION * 100:.0f} % "
             f"of the finer value is {TOLERANCE_FRACTION * abs(v.gain_fine):.1f}, combined "
-            f"standard error {v.se_combined:.1f}): {state} by the criterion above."
+            f"standard error {v.se_combined:.1f}): the criterion is "
+            f"{'met' if v.criterion_met else 'not met'}."
         )
+        if v.remaining is not None:
+            rest = "does not shrink" if math.isinf(v.remaining) else (
+                f"would still move it by about {v.remaining:.1f} points if the last two "
+                "changes continued geometrically")  # fmt: skip
+            out.append(f"The level-to-level change of the gain {rest}.")
+        out.append(f"Verdict: {state}.")
     out.append("")
     out += _trend_lines(rows)
     out += _bem_lines(rows)
