@@ -531,6 +531,12 @@ def richardson(values: list[float], ratio: float) -> tuple[float, float] | None:
     return p, g3 + d2 / (ratio**p - 1.0)
 
 
+#: smallest observed order accepted for a Richardson limit: below first order the sequence
+#: is not in its asymptotic range (the kernel error of a Gaussian projection is expected to
+#: fall at least as eps, its second-order grid error as h^2)
+MIN_TRUSTED_ORDER = 1.0
+
+
 def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
     """The ladder's trends in words: the gains and the greedy wake level by level (first
     seed, the only one every level has), their successive changes and, where the changes
@@ -558,6 +564,10 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
             text += " Too few levels to judge a trend."
         elif est is None:
             text += " The changes do not shrink: no extrapolation."
+        elif est[0] < MIN_TRUSTED_ORDER:
+            text += (f" The changes shrink, but as eps^{est[0]:.1f}: slower than first order, "
+                     "so the levels are not in the asymptotic range and no limit is "
+                     "extrapolated.")  # fmt: skip
         else:
             text += (f" Richardson extrapolation of the last three levels (constant eps "
                      f"ratio {ratio:.2f}, assumes G = G_inf + C eps^p): p = {est[0]:.1f}, "
