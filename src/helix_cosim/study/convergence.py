@@ -557,6 +557,9 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
             continue
         values = [v for _, v in seq]
         steps = ", ".join(f"{b - a:+.1f}" for a, b in zip(values, values[1:], strict=False))
+        if column == "energy_5D_W_m2":  # an absolute level: its relative changes too
+            steps += " (" + ", ".join(f"{100 * (b / a - 1):+.1f} %"
+                                      for a, b in zip(values, values[1:], strict=False)) + ")"
         text = (f"- {label}: " + ", ".join(f"{v:.1f} (`{lv}`)" for lv, v in seq)
                 + f"; changes per level {steps}.")  # fmt: skip
         est = richardson(values, ratio)
