@@ -9,7 +9,9 @@ both succeed and a third process then finds the cache warm.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/fmu_startup.py [--fmu fmus/HelixFlow1T.fmu]
 
-Prints ``cold start-up: <s> s`` and ``warm start-up: <s> s``.
+Prints ``cold start-up: <s> s`` and ``warm start-up: <s> s`` (wall time of instantiate +
+initialise), with the first doStep (numba compiles lazily, at the first call of a kernel) and
+the CPU time of both (the figure to compare on a loaded machine).
 """
 
 from __future__ import annotations
@@ -32,17 +34,18 @@ md = read_model_description(path)
 unzip = extract(path, unzipdir=tempfile.mkdtemp(prefix="fmu_startup_"))
 slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="startup")
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 slave.instantiate()
 slave.setupExperiment(startTime=0.0)
 slave.enterInitializationMode()
 slave.exitInitializationMode()
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 slave.doStep(0.0, float(md.defaultExperiment.stepSize or 0.8) if md.defaultExperiment else 0.8)
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), time.process_time()
 slave.terminate()
 slave.freeInstance()
-print(json.dumps({"startup_s": t1 - t0, "first_step_s": t2 - t1}))
+print(json.dumps({"startup_s": t1 - t0, "first_step_s": t2 - t1, "startup_cpu_s": c1 - c0,
+                  "first_step_cpu_s": c2 - c1}))
 """
 
 
@@ -63,10 +66,17 @@ def start(fmu: Path, cache: Path) -> subprocess.Popen:
 
 
 def finish(proc: subprocess.Popen, out: str, err: str) -> dict[str, float]:
-    """Parse a finished child's timings; raise with its stderr when it failed."""
-    if proc.returncode != 0:
+    """Parse a finished child's timings; raise with its stderr when it measured nothing. A
+    child that measured and then died at exit (the pythonfmu exit abort of FMUs built before
+    fmi/native.py) is reported, not hidden."""
+    lines = out.strip().splitlines()
+    if not lines or not lines[-1].startswith("{"):
         raise RuntimeError(f"child exited {proc.returncode}:\n{err[-3000:]}")
-    return json.loads(out.strip().splitlines()[-1])
+    result = json.loads(lines[-1])
+    if proc.returncode != 0:
+        print(f"note: the child exited {proc.returncode} after measuring: "
+              f"{err.strip().splitlines()[-1] if err.strip() else ''}")
+    return result
 
 
 def concurrent_check(fmu: Path, cache: Path) -> tuple[list[float], float]:
@@ -91,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"FMU: {fmu.name}")
         for label, r in (("cold", cold), ("warm", warm)):
             print(f"{label} start-up: {r['startup_s']:.2f} s "
-                  f"(first doStep {r['first_step_s']:.2f} s)")
+                  f"(first doStep {r['first_step_s']:.2f} s; CPU {r['startup_cpu_s']:.2f} s "
+                  f"+ {r['first_step_cpu_s']:.2f} s)")
         if args.concurrent:
             both, after = concurrent_check(fmu, Path(tmp) / "shared")
             print(f"two concurrent cold processes: {both[0]:.2f} s, {both[1]:.2f} s; "

@@ -223,6 +223,7 @@ class _StateHandle:
 
 _OPEN_HANDLES: list[weakref.ref] = []
 _RELEASED_REFCOUNT: list[int] = []  # calibrated once: refcount seen in a check when released
+_SWEEP_PROBE: list[weakref.ref] = []  # a handle nobody holds, kept like the real ones
 
 
 def _keep_handle(handle: _StateHandle) -> _StateHandle:
@@ -262,12 +263,13 @@ def _sweep_released_handles() -> None:
     """Drop the payload of every handle the master has freed (memory of old states)."""
     if not _OPEN_HANDLES:
         return
-    probe = _StateHandle("probe", None)
-    for _ in range(_HANDLE_KEEP):
-        _py_incref(probe)
-    ref = weakref.ref(probe)
-    del probe
-    released = _open_refcount(ref)
+    if not _SWEEP_PROBE:
+        probe = _StateHandle("probe", None)
+        for _ in range(_HANDLE_KEEP):
+            _py_incref(probe)
+        _SWEEP_PROBE.append(weakref.ref(probe))
+        del probe
+    released = _open_refcount(_SWEEP_PROBE[0])
     for ref in list(_OPEN_HANDLES):
         if _open_refcount(ref) <= released:
             _release(ref())
