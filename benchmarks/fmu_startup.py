@@ -60,6 +60,7 @@ def start(fmu: Path, cache: Path) -> subprocess.Popen:
     """Launch the measuring child without waiting."""
     env = {**os.environ, "HELIX_COSIM_CACHE": str(cache)}
     env.pop("NUMBA_CACHE_DIR", None)
+    env.pop("HELIX_COSIM_FLOW_OUTPUT_DIR", None)  # no field files
     return subprocess.Popen([sys.executable, "-c", CHILD, str(fmu)], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             cwd=tempfile.gettempdir())

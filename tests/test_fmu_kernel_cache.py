@@ -62,6 +62,7 @@ def test_cache_folder_follows_version_and_source(tmp_path: Path,
 def _start(fmu: Path, cache: Path) -> subprocess.Popen:
     env = {**os.environ, kernel_cache.CACHE_ENV: str(cache)}
     env.pop("NUMBA_CACHE_DIR", None)
+    env.pop("HELIX_COSIM_FLOW_OUTPUT_DIR", None)  # left by earlier runs in this process: no files
     return subprocess.Popen([sys.executable, "-c", CHILD, str(fmu)], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=fmu.parent)
 
