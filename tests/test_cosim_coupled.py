@@ -84,3 +84,18 @@ def test_short_coupled_run_exchanges_forces_and_velocities(fmu_dir: Path,
     info = json.loads((result.folder / "run.json").read_text())
     assert info["units"]["flow"]["rate"] == 4
     assert (result.folder / "flow" / "flow_means.nc").is_file()
+
+
+def test_a_coupled_run_leaves_no_flow_output_folder_in_the_environment(fmu_dir, tmp_path):
+    """The flow FMU's output folder is passed through the environment only while the flow
+    initialises: a later process (a study's next run) must not inherit it."""
+    import os
+
+    from helix_cosim.cosim.runner import run_scenario
+    from helix_cosim.fmi.flow_base import FLOW_OUTPUT_ENV
+
+    os.environ.pop(FLOW_OUTPUT_ENV, None)
+    raw = coupled(fmu_dir, stop_time=1.6)
+    result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
+    assert FLOW_OUTPUT_ENV not in os.environ
+    assert (result.folder / "flow").is_dir()  # the flow unit still got its folder

@@ -260,10 +260,23 @@ def _write_inputs(system: System, folder: Path) -> None:
     if Path(scenario.source).is_file():
         shutil.copyfile(scenario.source, folder / "scenario.toml")
     write_ssd(system, folder)
-    # The flow unit writes its fields into <results>/flow. The folder travels through an
-    # environment variable, not the FMU's string parameter: fmi2SetString on a pythonfmu 0.7
-    # FMU corrupted the heap here (an abort at interpreter exit), see docs/cosim.md.
+
+
+@contextmanager
+def _flow_output_folder(folder: Path) -> Iterator[None]:
+    """The flow unit writes its fields into <results>/flow; the folder travels through the
+    environment variable FLOW_OUTPUT_ENV, which the flow FMU reads while it initialises. Set
+    only for that span and restored after, so that processes started later (a study's next
+    run, a test's child) never inherit it and two flow units never share a means file."""
+    previous = os.environ.get(FLOW_OUTPUT_ENV)
     os.environ[FLOW_OUTPUT_ENV] = str((folder / "flow").resolve())
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(FLOW_OUTPUT_ENV, None)
+        else:
+            os.environ[FLOW_OUTPUT_ENV] = previous
 
 
 def _make_recorder(system: System, master: Master, folder: Path,
@@ -305,12 +318,14 @@ def _run_info(system: System) -> dict[str, Any]:
 
 
 def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
-               stop: _StopRequest, bar: Any, n_steps: int, rec_every: int) -> None:
+               stop: _StopRequest, bar: Any, n_steps: int, rec_every: int,
+               folder: Path) -> None:  # fmt: skip
     """Instantiate, initialise and step to the stop time, sampling every ``rec_every`` steps;
     checks for a stop request and a failed heartbeat write after every macro step."""
     wall0 = _time.perf_counter()
-    master.instantiate(n_steps * master.h)
-    master.initialize()
+    with _flow_output_folder(folder):
+        master.instantiate(n_steps * master.h)
+        master.initialize()
     sample()
     stop.check(master.time)
     next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
@@ -396,7 +411,7 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
     status, error, failure = "failed", None, None
     with _StopRequest() as stop:
         try:
-            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every)
+            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every, folder)
             status = "completed"
         except RunInterrupted as exc:
             status, error, failure = "interrupted", str(exc), exc
