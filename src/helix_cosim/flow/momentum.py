@@ -28,7 +28,7 @@ import numba as nb
 from . import jit
 
 
-@nb.njit(parallel=True, **jit.FAST)
+@nb.njit(parallel=True, **jit.EXACT)
 def momentum_rhs(u, v, w, nu, tau_x, tau_y, coef, m, ru, rv, rw):
     """ru, rv, rw = -div(u_j u_i) + div(2 nu S_ij)  [m/s^2]; rw[..., 0] = rw[..., nz] = 0.
 

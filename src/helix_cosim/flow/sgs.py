@@ -53,7 +53,7 @@ def mixing_length(
     return 1.0 / np.sqrt(inv2)
 
 
-@nb.njit(parallel=True, **jit.FAST)
+@nb.njit(parallel=True, **jit.EXACT)
 def eddy_viscosity(u, v, w, dudz_wall, dvdz_wall, length, nu_molecular, coef, m, nu):
     """Total viscosity nu = nu_molecular + l^2 |S| at cell centres [m^2/s].
 

@@ -32,7 +32,7 @@ RK3_C = (0.0, 1.0 / 3.0, 3.0 / 4.0)
 DEFAULT_CFL_LIMIT = 1.2
 
 
-@nb.njit(parallel=True, **jit.FAST)
+@nb.njit(parallel=True, **jit.EXACT)
 def stage_update(
     u, v, w, qu, qv, qw, ru, rv, rw, fu, fv, fw, body, lam_u, lam_c, tu, tv, tw, a, b, dt
 ):

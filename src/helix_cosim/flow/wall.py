@@ -32,7 +32,7 @@ def friction_velocity(speed: float, height: float, z0: float) -> float:
     return KAPPA * speed / float(np.log(height / z0))
 
 
-@nb.njit(parallel=True, **jit.FAST)
+@nb.njit(parallel=True, **jit.EXACT)
 def wall_stress(u, v, z1, z0, tau_x, tau_y, dudz, dvdz):
     """Kinematic wall stress [m^2/s^2] and log-law gradients [1/s] at the u and v points.
 
