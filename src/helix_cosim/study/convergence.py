@@ -535,6 +535,9 @@ def richardson(values: list[float], ratio: float) -> tuple[float, float] | None:
 #: is not in its asymptotic range (the kernel error of a Gaussian projection is expected to
 #: fall at least as eps, its second-order grid error as h^2)
 MIN_TRUSTED_ORDER = 1.0
+#: largest: an apparent order far above the scheme's second order means the last change is
+#: noise or a coincidence, not an asymptotic trend
+MAX_TRUSTED_ORDER = 4.0
 
 
 def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
@@ -546,12 +549,15 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
     ratio = level_kernel(ladder[0]) / level_kernel(ladder[1]) if len(ladder) > 1 else 1.0
     for flow, case, column, label in (
         ("caseII", "ccw4", "energy_5D_pct", "Case II ccw4 5 D energy gain [%]"),
+        ("caseII", "ccw4", "energy_3D_pct", "Case II ccw4 3 D energy gain [%]"),
+        ("caseII", "ccw4", "energy_7D_pct", "Case II ccw4 7 D energy gain [%]"),
         ("caseII", "dic4", "energy_5D_pct", "Case II dic4 5 D energy gain [%]"),
         ("caseII", BASELINE_CASE, "energy_5D_W_m2", "Case II greedy 5 D energy flux [W/m^2]"),
         ("caseI", "ccw4", "energy_5D_pct", "Case I ccw4 5 D energy gain [%]"),
     ):
-        pts = {r["level"]: r[column] for r in rows if r["flow"] == flow and r["case"] == case
-               and r["seed"] in ("1", "0") and column in r}  # fmt: skip
+        pick = {r["level"]: r for r in rows if r["flow"] == flow and r["case"] == case
+                and r["seed"] in ("1", "0") and column in r}  # fmt: skip
+        pts = {lv: r[column] for lv, r in pick.items()}
         seq = [(lv, pts[lv]) for lv in ladder if lv in pts]
         if len(seq) < 2:
             continue
@@ -563,10 +569,18 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
         text = (f"- {label}: " + ", ".join(f"{v:.1f} (`{lv}`)" for lv, v in seq)
                 + f"; changes per level {steps}.")  # fmt: skip
         est = richardson(values, ratio)
+        errors = [pick[lv].get(column + "_se", 0.0) for lv, _ in seq]
+        last_se = math.hypot(errors[-1], errors[-2])
+        if last_se > abs(values[-1] - values[-2]):
+            text += (f" The last change is within its combined standard error "
+                     f"({last_se:.1f}): not resolved by one seed.")  # fmt: skip
         if len(values) < 3:
             text += " Too few levels to judge a trend."
         elif est is None:
             text += " The changes do not shrink: no extrapolation."
+        elif est[0] > MAX_TRUSTED_ORDER:
+            text += (f" The last change fell much faster than a power law of the scheme's "
+                     f"order would (p = {est[0]:.1f}): no limit is extrapolated.")
         elif est[0] < MIN_TRUSTED_ORDER:
             text += (f" The changes shrink, but as eps^{est[0]:.1f}: slower than first order, "
                      "so the levels are not in the asymptotic range and no limit is "
