@@ -179,3 +179,12 @@ def test_richardson_recovers_a_power_law_limit_and_refuses_a_non_asymptotic_sequ
     assert richardson([10.0, 20.0, 31.0], 1.25) is None  # changes grow
     assert richardson([10.0, 20.0, 15.0], 1.25) is None  # oscillates
     assert richardson([10.0, 20.0], 1.25) is None
+
+
+def test_remaining_change_bounds_monotone_and_alternating_series() -> None:
+    from helix_cosim.study.convergence import remaining_change
+
+    assert remaining_change([0.0, 8.0, 10.0]) == pytest.approx(2.0 * 0.25 / 0.75)
+    assert remaining_change([0.0, 8.0, 6.0]) == pytest.approx(2.0 * 0.25 / 0.75)
+    assert remaining_change([0.0, 8.0, 17.0]) == float("inf")
+    assert remaining_change([0.0, 8.0]) is None

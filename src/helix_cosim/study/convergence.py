@@ -327,8 +327,8 @@ class Verdict:
         criterion_met: |difference| < TOLERANCE_FRACTION |gain_fine| or < se_combined (the
             criterion fixed before the runs).
         remaining: where three or more levels exist, the change still to come if the last
-            two changes continue geometrically (d2 r / (1 - r), r = d2 / d1; infinite when
-            the changes do not shrink) [points]; None with two levels.
+            two changes continue geometrically (|d2| r / (1 - r), r = |d2 / d1|; infinite
+            when the changes do not shrink) [points]; None with two levels.
         converged: the criterion is met and the trend agrees (remaining below
             TOLERANCE_FRACTION |gain_fine|): a criterion met only through a large standard
             error while the gain keeps moving by the same step is not convergence.
@@ -350,14 +350,15 @@ TOLERANCE_FRACTION = 0.10
 
 def remaining_change(values: list[float]) -> float | None:
     """Change still to come after the last of ``values`` if the last two changes continue
-    as a geometric series [same unit]; inf when they do not shrink, None for < 3 values."""
+    as a geometric series, monotone or alternating, |d2| r / (1 - r) with r = |d2 / d1|
+    [same unit]; inf when they do not shrink, None for < 3 values."""
     if len(values) < 3:
         return None
     d1, d2 = values[-2] - values[-3], values[-1] - values[-2]
     if d2 == 0.0:
         return 0.0
-    r = d2 / d1 if d1 != 0.0 else math.inf
-    if not 0.0 < r < 1.0:
+    r = abs(d2 / d1) if d1 != 0.0 else math.inf  # an alternating series is bounded alike
+    if not r < 1.0:
         return math.inf
     return abs(d2) * r / (1.0 - r)
 
