@@ -27,6 +27,8 @@ solver could do; printed as ``solver at <P> % of the bandwidth bound``.
 ``--converged LEVEL`` also runs the two-turbine turbulent scenario on that ladder level and
 prints ``converged configuration: real-time x<F>``.
 
+The FMUs of the coupled run come from ``$HELIX_COSIM_FMU_DIR`` if set, else ``fmus/``.
+
 Usage: python benchmarks/les_throughput.py [--steps N] [--threads T] [--precision P]
        [--cases a,b] [--coupled-stop S] [--level L] [--converged L]
        python benchmarks/les_throughput.py --inflow-stats [--spin-up S] [--average A]
@@ -52,7 +54,9 @@ import numpy as np  # noqa: E402
 from helix_cosim.flow.model import FlowConfig, FlowModel  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().parents[1] / "src/helix_cosim/scenarios/les_2t_turbulent.toml"
-FMU_DIR = Path(__file__).resolve().parents[1] / "fmus"
+#: the FMUs of the coupled run: ``$HELIX_COSIM_FMU_DIR`` if set, else the repository's fmus/
+FMU_DIR = Path(os.environ.get("HELIX_COSIM_FMU_DIR",
+                              Path(__file__).resolve().parents[1] / "fmus")).resolve()
 
 D = 178.3
 CASES = ("empty-uniform", "empty-turbulent", "two-rotors-turbulent")
@@ -126,14 +130,16 @@ def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: i
 
     for _ in range(3):  # warm-up (loads the numba cache)
         one_step()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         one_step()
     wall = (time.perf_counter() - t0) / steps
+    cpu = (time.process_time() - c0) / steps
     return {
         "case": case,
         "init_s": t_init,
         "ms_per_step": 1e3 * wall,
+        "cpu_ms_per_step": 1e3 * cpu,  # this process's CPU time (less sensitive to load)
         "cells_per_s": cfg.grid.n_cells / wall,
         "realtime_factor": cfg.dt / wall,
         "dt": cfg.dt,
@@ -141,10 +147,16 @@ def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: i
     }
 
 
-def coupled_run(stop_time: float, solver_ms_per_step: float | None,
-                level: str | None = None) -> float:  # fmt: skip
-    """Run the default two-turbine turbulent scenario with all FMUs and print its figures
-    (on a ladder level's grid when ``level`` is given); returns the real-time factor."""
+def coupled_measure(stop_time: float, level: str | None = None,
+                    profile: Path | None = None) -> dict:  # fmt: skip
+    """Run the default two-turbine turbulent scenario with all FMUs in this process (on a
+    ladder level's grid when ``level`` is given) and return run.json's figures: ``wall``
+    [s], ``units`` (doStep wall time per unit [s]) and ``factor`` (real-time factor), and
+    ``cpu``: this process's CPU time over the run [s] (on a loaded machine a steadier
+    measure of the work than the wall time).
+    ``profile``: write a cProfile of the run (FMUs included: pythonfmu runs them in this
+    interpreter) to that file."""
+    import cProfile
     import tomllib
 
     from helix_cosim.cosim.runner import run_scenario
@@ -159,13 +171,43 @@ def coupled_run(stop_time: float, solver_ms_per_step: float | None,
         overrides = {"stop_time": stop_time, "fmu_dir": str(FMU_DIR), "progress": False}
         scenario = scenario_from_dict(raw, source=str(SCENARIO), base_dir=SCENARIO.parent,
                                       overrides=overrides)  # fmt: skip
+        prof = cProfile.Profile() if profile is not None else None
+        if prof is not None:
+            prof.enable()
+        c0 = time.process_time()
         result = run_scenario(scenario, output_dir=tmp)
+        cpu = time.process_time() - c0
+        if prof is not None:
+            prof.disable()
+            prof.dump_stats(str(profile))
         info = json.loads((result.folder / "run.json").read_text())
-    wall, units = info["wall_time_s"], info["unit_wall_time_s"]
+    return {"wall": info["wall_time_s"], "units": info["unit_wall_time_s"],
+            "factor": float(info["real_time_factor"]), "cpu": cpu}
+
+
+def solver_seconds(solver_ms_per_step: float, stop_time: float, level: str | None = None) -> float:
+    """Wall time [s] the flow solver alone takes for ``stop_time`` simulated seconds at
+    ``solver_ms_per_step`` (the ``two-rotors-turbulent`` case of :func:`run_case`)."""
+    dt = _config("two-rotors-turbulent", 1, "float32", 1, level or "default").dt
+    return solver_ms_per_step * 1e-3 * stop_time / dt
+
+
+def outside_solver_share(figures: dict, solver_ms_per_step: float, stop_time: float,
+                         level: str | None = None) -> float:  # fmt: skip
+    """Share [%] of a coupled run's wall time spent outside the flow solver's own steps."""
+    return 100.0 * (1.0 - solver_seconds(solver_ms_per_step, stop_time, level) / figures["wall"])
+
+
+def coupled_run(stop_time: float, solver_ms_per_step: float | None,
+                level: str | None = None) -> float:  # fmt: skip
+    """Run the default two-turbine turbulent scenario with all FMUs and print its figures
+    (on a ladder level's grid when ``level`` is given); returns the real-time factor."""
+    info = coupled_measure(stop_time, level)
+    wall, units = info["wall"], info["units"]
     flow = units["flow"]
     print(
         f"coupled {SCENARIO.name}, {stop_time:g} s simulated: {wall:.1f} s wall, "
-        f"real-time x{info['real_time_factor']:.2f}"
+        f"real-time x{info['factor']:.2f}"
     )
     for name, t in units.items():
         print(f"  {name:>14s}: {t:7.1f} s ({100 * t / wall:4.1f} %)")
@@ -173,14 +215,14 @@ def coupled_run(stop_time: float, solver_ms_per_step: float | None,
     print(f"  {'master+record':>14s}: {rest:7.1f} s ({100 * rest / wall:4.1f} %)")
     print(f"  outside the flow unit: {100 * (1 - flow / wall):.1f} % of the wall time")
     if solver_ms_per_step is not None:
-        dt = _config("two-rotors-turbulent", 1, "float32", 1, level or "default").dt
-        solver = solver_ms_per_step * 1e-3 * stop_time / dt
+        solver = solver_seconds(solver_ms_per_step, stop_time, level)
         print(
-            f"  (solver alone {solver_ms_per_step:.1f} ms/step x {stop_time / dt:.0f} steps = "
-            f"{solver:.1f} s)"
+            f"  (solver alone {solver_ms_per_step:.1f} ms/step x "
+            f"{round(solver * 1e3 / solver_ms_per_step)} steps = {solver:.1f} s)"
         )
-        print(f"outside the flow solver: {100 * (1 - solver / wall):.1f} %")
-    return float(info["real_time_factor"])
+        print(f"outside the flow solver: "
+              f"{outside_solver_share(info, solver_ms_per_step, stop_time, level):.1f} %")
+    return info["factor"]
 
 
 def inflow_stats(spin_up: float, average: float, threads: int) -> None:
