@@ -21,6 +21,11 @@ commands. Sub-steps are split at the instants where the delayed command switches
 is honoured exactly and not rounded to the sub-step grid. Before the first command (and while
 t - dead_time < 0) the delayed command is the position given to :meth:`PitchActuator.reset`.
 
+The sub-step loop runs in a numba kernel (:func:`_integrate_kernel`, IEEE arithmetic, cached
+on disk like the LES kernels, ``helix_cosim.flow.jit.EXACT``): the same operations in the same
+order as the numpy expressions it replaced, so the trajectories are bit-identical
+(tests/test_turbine_reference.py).
+
 Default parameters: the DTU HAWC2 ``servo_with_limits`` pitch servo of the DTU 10 MW model
 (1 Hz, zeta 0.7, 10 deg/s, 15 deg/s^2, -5..90 deg); see ``data/dtu10mw/turbine.toml``.
 """
@@ -34,6 +39,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numba import njit
+
+from helix_cosim.flow.jit import EXACT
 
 if TYPE_CHECKING:  # pragma: no cover
     from helix_cosim.turbine.properties import TurbineProperties
@@ -209,29 +217,47 @@ class PitchActuator:
         self._prune_history()
 
     def _integrate(self, duration: float, cmd: np.ndarray) -> None:
-        """Semi-implicit Euler over ``duration`` with constant delayed command ``cmd``."""
+        """Semi-implicit Euler over ``duration`` [s] with constant delayed command ``cmd``
+        [rad] (n_blades,)."""
         p = self.params
         n_sub = max(1, math.ceil(duration / p.max_substep - 1e-9))
         h = duration / n_sub
         wn = p.omega_n
-        wn2 = wn * wn
-        two_zeta_wn = 2.0 * p.damping_ratio * wn
-        theta, rate = self.position, self.rate
-        lo, hi = p.min_position, p.max_position
-        acc_eff = self.acceleration
+        theta, rate, acc = self.position.copy(), self.rate.copy(), self.acceleration.copy()
+        _integrate_kernel(theta, rate, acc, np.asarray(cmd, dtype=float), n_sub, h, wn * wn,
+                          2.0 * p.damping_ratio * wn, p.max_acceleration, p.max_rate,
+                          p.min_position, p.max_position)
+        self.position, self.rate, self.acceleration = theta, rate, acc
+
+
+@njit(**EXACT)
+def _integrate_kernel(theta: np.ndarray, rate: np.ndarray, acc_eff: np.ndarray,
+                      cmd: np.ndarray, n_sub: int, h: float, wn2: float, two_zeta_wn: float,
+                      max_acc: float, max_rate: float, lo: float, hi: float) -> None:
+    """``n_sub`` semi-implicit Euler sub-steps of h [s] for every blade, in place.
+
+    theta [rad], rate [rad/s], acc_eff [rad/s^2] (the applied acceleration of the last
+    sub-step), cmd [rad]: (n_blades,); wn2 = wn^2 [1/s^2], two_zeta_wn = 2 zeta wn [1/s];
+    max_acc [rad/s^2], max_rate [rad/s], lo/hi: the stops [rad]. The module docstring gives
+    the limit order; each line mirrors the former numpy expression (np.clip, np.where).
+    """
+    for b in range(theta.size):
+        th, r, a_eff, c = theta[b], rate[b], acc_eff[b], cmd[b]
         for _ in range(n_sub):
-            acc = wn2 * (cmd - theta) - two_zeta_wn * rate
-            acc = np.clip(acc, -p.max_acceleration, p.max_acceleration)
+            acc = wn2 * (c - th) - two_zeta_wn * r
+            acc = min(max(acc, -max_acc), max_acc)
             # At a stop, do not accelerate further into it.
-            acc = np.where((theta <= lo) & (acc < 0.0), 0.0, acc)
-            acc = np.where((theta >= hi) & (acc > 0.0), 0.0, acc)
-            new_rate = np.clip(rate + acc * h, -p.max_rate, p.max_rate)
-            acc_eff = (new_rate - rate) / h
-            new_theta = theta + new_rate * h
-            at_stop = (new_theta < lo) | (new_theta > hi)
-            theta = np.clip(new_theta, lo, hi)
-            rate = np.where(at_stop, 0.0, new_rate)
-        self.position, self.rate, self.acceleration = theta, rate, acc_eff
+            if th <= lo and acc < 0.0:
+                acc = 0.0
+            if th >= hi and acc > 0.0:
+                acc = 0.0
+            new_rate = min(max(r + acc * h, -max_rate), max_rate)
+            a_eff = (new_rate - r) / h
+            new_theta = th + new_rate * h
+            at_stop = new_theta < lo or new_theta > hi
+            th = min(max(new_theta, lo), hi)
+            r = 0.0 if at_stop else new_rate
+        theta[b], rate[b], acc_eff[b] = th, r, a_eff
 
 
 def simulate_actuator(

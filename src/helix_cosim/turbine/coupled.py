@@ -24,6 +24,14 @@ and the force on the fluid is its negative:
 
 The pitch a point sees is theta(psi) = theta_0 + theta_c cos psi + theta_s sin psi, from the
 forward MBC (Coleman) transform of the blade pitches.
+
+Speed: the inflow angle, its sine and cosine and the tip/root loss stay numpy expressions
+(numpy's and the C library's transcendental functions differ in the last bit at times); the
+rest of the per-point work (angle of attack, polar lookup, forces) runs in one numba kernel
+(:func:`_point_loads`, IEEE arithmetic, cached on disk: ``helix_cosim.flow.jit.EXACT``) that
+mirrors the numpy expressions it replaced operation for operation, and the two sums (thrust,
+torque) stay numpy's pairwise sums, so the loads are bit-identical to the all-numpy code
+(tests/test_turbine_reference.py).
 """
 
 from __future__ import annotations
@@ -31,7 +39,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from helix_cosim.flow.jit import EXACT
 from helix_cosim.turbine.bem import _prandtl_loss
 from helix_cosim.turbine.blade import BladeElements, BlendedPolars, interpolate_blade
 from helix_cosim.turbine.properties import TurbineProperties
@@ -147,15 +157,12 @@ class CoupledRotor:
     ) -> PointLoads:
         """Point loads for velocities u, v, w [m/s] (n_radial, n_azimuthal), rotor speed
         [rad/s] and the pitch [rad] seen at each azimuth (n_azimuthal,)."""
-        g, s = self.grid, self.sections
+        g, s, pol = self.grid, self.sections, self.polars
         r = g.radius[:, None]
-        vx = np.asarray(u, dtype=float)
+        vx = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float),
+                                                  (g.n_radial, g.n_azimuthal)))
         vy = rotor_speed * r + np.asarray(v) * self._cos + np.asarray(w) * self._sin
         phi = np.arctan2(vx, vy)
-        # Polar lookup wants the element (radius) index last.
-        alpha = (phi - s.twist[:, None] - np.asarray(point_pitch)[None, :]).T
-        cl, cd = self.polars.coefficients(alpha)
-        cl, cd = cl.T, cd.T
         if tip_root_loss:
             with np.errstate(all="ignore"):
                 loss = _prandtl_loss(
@@ -163,24 +170,18 @@ class CoupledRotor:
                 )
         else:
             loss = np.ones_like(phi)
-        q = 0.5 * air_density * (vx * vx + vy * vy) * s.chord[:, None] * loss
-        sphi, cphi = np.sin(phi), np.cos(phi)
-        fn = q * (cl * cphi + cd * sphi)
-        ft = q * (cl * sphi - cd * cphi)
+        pitch = np.ascontiguousarray(np.broadcast_to(np.asarray(point_pitch, dtype=float),
+                                                     (g.n_azimuthal,)))
         share = self.props.n_blades * g.width / g.n_azimuthal
+        out = np.empty((5, *phi.shape))
+        _point_loads(vx, vy, phi, np.sin(phi), np.cos(phi), loss, pitch, s.twist, s.chord,
+                     self._cos, self._sin, pol.alpha_grid, pol._flat_cl, pol._flat_cd,
+                     pol._dalpha, float(air_density), float(share), out)
+        fx, fy, fz, fn, ft = out
         thrust = float(share * fn.sum())
         torque = float(share * np.sum(ft * r))
-        return PointLoads(
-            fx=-share * fn,
-            fy=share * ft * self._cos,
-            fz=share * ft * self._sin,
-            fn=fn,
-            ft=ft,
-            phi=phi,
-            loss=loss,
-            thrust=thrust,
-            torque=torque,
-        )
+        return PointLoads(fx=fx, fy=fy, fz=fz, fn=fn, ft=ft, phi=phi, loss=loss,
+                          thrust=thrust, torque=torque)
 
     def blade_values(self, field: np.ndarray, blade_azimuth: np.ndarray) -> np.ndarray:
         """A grid field (n_radial, n_azimuthal) at each blade's azimuth, (n_blades, n_radial).
@@ -198,3 +199,46 @@ class CoupledRotor:
         """Out-of-plane moment about the rotor centre of each blade [N m], (n_blades,)."""
         fn_b = self.blade_values(loads.fn, blade_azimuth)
         return fn_b @ (self.grid.radius * self.grid.width)
+
+
+@njit(**EXACT)
+def _point_loads(vx: np.ndarray, vy: np.ndarray, phi: np.ndarray, sin_phi: np.ndarray,
+                 cos_phi: np.ndarray, loss: np.ndarray, pitch: np.ndarray, twist: np.ndarray,
+                 chord: np.ndarray, cos_psi: np.ndarray, sin_psi: np.ndarray,
+                 alpha_grid: np.ndarray, flat_cl: np.ndarray, flat_cd: np.ndarray,
+                 dalpha: np.ndarray, air_density: float, share: float,
+                 out: np.ndarray) -> None:
+    """Blade-element forces at every point (module docstring), into ``out`` (5, n_r, n_az):
+    fx, fy, fz [N] on the fluid, fn, ft [N/m] per blade.
+
+    vx, vy [m/s], phi [rad], its sine and cosine, the tip/root loss [-]: (n_r, n_az); pitch
+    [rad] (n_az,); twist [rad], chord [m] (n_r,); cos_psi, sin_psi (n_az,); the blended polar
+    tables of :class:`~helix_cosim.turbine.blade.BlendedPolars` (alpha grid [rad], row-major
+    cl/cd per element, grid steps [rad]); air_density [kg/m^3]; share = B dr / n_az [m].
+    """
+    n_r, n_az = phi.shape
+    n_alpha = alpha_grid.size
+    two_pi = 2.0 * np.pi
+    half_rho = 0.5 * air_density
+    for i in range(n_r):
+        base = n_alpha * i
+        for j in range(n_az):
+            alpha = phi[i, j] - twist[i] - pitch[j]
+            # BlendedPolars.coefficients: wrap into [-pi, pi), linear interpolation
+            a = (alpha + np.pi) % two_pi - np.pi
+            idx = np.searchsorted(alpha_grid, a, side="right") - 1
+            idx = min(max(idx, 0), n_alpha - 2)
+            f = (a - alpha_grid[idx]) / dalpha[idx]
+            k = idx + base
+            cl = flat_cl[k] + f * (flat_cl[k + 1] - flat_cl[k])
+            cd = flat_cd[k] + f * (flat_cd[k + 1] - flat_cd[k])
+            x, y = vx[i, j], vy[i, j]
+            q = half_rho * (x * x + y * y) * chord[i] * loss[i, j]
+            sphi, cphi = sin_phi[i, j], cos_phi[i, j]
+            fn = q * (cl * cphi + cd * sphi)
+            ft = q * (cl * sphi - cd * cphi)
+            out[0, i, j] = -share * fn
+            out[1, i, j] = share * ft * cos_psi[j]
+            out[2, i, j] = share * ft * sin_psi[j]
+            out[3, i, j] = fn
+            out[4, i, j] = ft
