@@ -42,9 +42,12 @@ induction is small at the tip speed ratios of interest and is left as sampled.
 
 Numerics: the blurred load and the local velocity live on an auxiliary Cartesian grid in the
 rotor plane (spacing eps / AUX_POINTS_PER_WIDTH, reaching AUX_EXTENT_WIDTHS eps beyond the
-tip), the convolutions are dense matrices built once per rotor; one correction costs a few
-matrix-vector products per iteration (measured 2-5 ms for 512 points and 1089 auxiliary
-points at eps = 40 m on the busy 2-core machine).
+tip), the convolutions are dense matrices built once per rotor (float64); the fixed-point
+iteration multiplies float32 copies of the three large ones (aux x points), which halves the
+memory it streams (the products are memory-bound: 3 x 4.5 MB per iteration in float64 at 512
+points and 1089 auxiliary points). The result differs from the all-float64 products by
+< 1e-4 m/s (float32 round-off of products of ~10 m/s; measured max 5e-6 m/s,
+tests/test_flow_disk_correction_reference.py); the corrections themselves are ~0.1-3 m/s.
 """
 
 from __future__ import annotations
@@ -130,6 +133,10 @@ class FilteredDiskCorrection:
         self._plane_aux = np.column_stack([np.ones_like(ya), (ya - yc) / eps, (za - zc) / eps])
         weighted = self._plane_pts * area[:, None]
         self._plane_fit = np.linalg.solve(self._plane_pts.T @ weighted, weighted.T)
+        # float32 copies for the iteration (module docstring, "Numerics")
+        self._spread32 = self.spread.astype(np.float32)
+        self._sample32 = self.sample.astype(np.float32)
+        self._free_speed_weights32 = self._free_speed_weights.astype(np.float32)
 
     def load_per_area(self, fx: np.ndarray) -> np.ndarray:
         """Load on the rotor per area q = -f_x / A [Pa] from forces on the fluid fx [N]."""
@@ -147,7 +154,7 @@ class FilteredDiskCorrection:
         if not np.any(q):
             return u_f.copy()
         rho = self.density
-        q_blurred = self.spread @ q
+        q_blurred = _matvec32(self._spread32, q)
         floor = MIN_VELOCITY_FRACTION * np.abs(u_f) + 1e-6
         u_d = u_f.copy()
         for _ in range(CORRECTION_ITERATIONS):
@@ -158,10 +165,16 @@ class FilteredDiskCorrection:
             # linear shear, kept exactly) plus the kernel-smoothed remainder.
             free_pts = u_safe + q / (2.0 * rho * u_safe)
             coef = self._plane_fit @ free_pts
-            remainder_aux = self._free_speed_weights @ (free_pts - self._plane_pts @ coef)
+            remainder_aux = _matvec32(self._free_speed_weights32,
+                                      free_pts - self._plane_pts @ coef)
             free_aux = self._plane_aux @ coef + remainder_aux
-            free = self._plane_pts @ coef + self.sample @ remainder_aux
-            filtered = self.sample @ momentum_disk_velocity(q_blurred, free_aux, rho)
+            free = self._plane_pts @ coef + _matvec32(self._sample32, remainder_aux)
+            filtered = _matvec32(self._sample32, momentum_disk_velocity(q_blurred, free_aux, rho))
             ideal = momentum_disk_velocity(q, free, rho)
             u_d = u_f - (filtered - ideal)
         return u_d
+
+
+def _matvec32(matrix: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``matrix @ x`` with a float32 matrix and x rounded to float32; float64 result."""
+    return (matrix @ x.astype(np.float32)).astype(np.float64)

@@ -16,6 +16,8 @@ import os
 from collections.abc import Callable
 from typing import Any, ClassVar
 
+from pythonfmu import Fmi2Causality
+
 from helix_cosim.flow.config import FlowConfig
 from helix_cosim.flow.grid import (
     DEFAULT_CORE_MARGIN,
@@ -28,11 +30,10 @@ from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
 from helix_cosim.fmi.points import (
     N_AZIMUTHAL,
     N_RADIAL,
+    PointBlock,
     force_names,
     point_specs,
-    read_points,
     velocity_names,
-    write_points,
 )
 from helix_cosim.turbine.properties import load_turbine
 
@@ -169,13 +170,35 @@ class FlowFmuBase(HelixFmuBase):
         out = str(self.value("output_dir")) or os.environ.get(FLOW_OUTPUT_ENV, "")
         return flow_config_from_parameters(self.value, self.n_turbines, out or None)
 
+    def _parameter_key(self) -> tuple:
+        """The values the flow is built from: every parameter and the output folder."""
+        names = getattr(self, "_parameter_names", None)
+        if names is None:
+            names = self._parameter_names = tuple(
+                var.name for var in self.vars.values()
+                if var.causality == Fmi2Causality.parameter)
+        return (*(self._values[n] for n in names), os.environ.get(FLOW_OUTPUT_ENV, ""))
+
     def _initialize(self) -> None:
+        # A master's initial-value propagation calls this after every setReal in
+        # initialisation mode (fmi.base), but the flow depends on its parameters only: a
+        # model built from the same parameters and not yet stepped is kept (building one
+        # takes seconds: the grid, the inflow box, the output files).
+        key = self._parameter_key()
+        built = getattr(self, "_built", None)
+        if (built is not None and built[0] == key and built[1] is self._model
+                and self._model.time == 0.0):
+            self._publish()
+            return
         if self._model is not None:
             self._model.close()
         self._model = FlowModel(self._config())
         self._model.initialize()
-        self._velocity_names = [velocity_names(f"t{i}_") for i in range(self.n_turbines)]
-        self._force_names = [force_names(f"t{i}_") for i in range(self.n_turbines)]
+        self._built = (key, self._model)
+        self._velocity_blocks = [tuple(PointBlock(n) for n in velocity_names(f"t{i}_"))
+                                 for i in range(self.n_turbines)]
+        self._force_blocks = [tuple(PointBlock(n) for n in force_names(f"t{i}_"))
+                              for i in range(self.n_turbines)]
         self._wind_speed_names = [f"t{i}_rotor_wind_speed" for i in range(self.n_turbines)]
         # probe outputs: (model key, FMI name, value when the wake centre is undefined: the
         # hub axis of turbine 0), built once rather than every step
@@ -192,8 +215,8 @@ class FlowFmuBase(HelixFmuBase):
         vals, model = self._values, self._model
         for i in range(self.n_turbines):
             u, v, w = model.point_velocities(i)
-            for names, arr in zip(self._velocity_names[i], (u, v, w), strict=True):
-                write_points(vals, names, arr)
+            for block, arr in zip(self._velocity_blocks[i], (u, v, w), strict=True):
+                block.write(vals, arr)
             vals[self._wind_speed_names[i]] = model.rotor_averaged_wind_speed(i, u)
         probes = model.probe_values()
         for key, name, fallback in self._probe_outputs:
@@ -203,7 +226,7 @@ class FlowFmuBase(HelixFmuBase):
     def _step(self, t: float, h: float) -> None:
         vals, model = self._values, self._model
         for i in range(self.n_turbines):
-            model.set_point_forces(i, *(read_points(vals, n) for n in self._force_names[i]))
+            model.set_point_forces(i, *(block.read(vals) for block in self._force_blocks[i]))
         try:
             model.step(h)
         except Exception:

@@ -15,11 +15,10 @@ from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
 from helix_cosim.fmi.points import (
     N_AZIMUTHAL,
     N_RADIAL,
+    PointBlock,
     force_names,
     point_specs,
-    read_points,
     velocity_names,
-    write_points,
 )
 from helix_cosim.turbine.actuator import ActuatorParameters
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
@@ -27,8 +26,8 @@ from helix_cosim.turbine.properties import load_turbine
 
 INFLOW_MODES = {0: "bem", 1: "coupled"}
 _ACT = ActuatorParameters()
-_VELOCITIES = velocity_names()
-_FORCES = force_names()
+_VELOCITIES = tuple(PointBlock(names) for names in velocity_names())
+_FORCES = tuple(PointBlock(names) for names in force_names())
 
 
 def _turbine_variables() -> list[VariableSpec]:
@@ -137,13 +136,14 @@ class HelixTurbine(HelixFmuBase):
         self._publish()
 
     def _take_point_velocities(self) -> None:
-        self._model.set_point_velocities(*(read_points(self._values, n) for n in _VELOCITIES))
+        vals = self._values
+        self._model.set_point_velocities(*(block.read(vals) for block in _VELOCITIES))
 
     def _publish(self) -> None:
         self.write_outputs(self._model.outputs())
         if self._coupled:
-            for names, f in zip(_FORCES, self._model.point_forces(), strict=True):
-                write_points(self._values, names, f)
+            for block, f in zip(_FORCES, self._model.point_forces(), strict=True):
+                block.write(self._values, f)
 
     def _step(self, t: float, h: float) -> None:
         if self._coupled:

@@ -4,12 +4,17 @@ Shared by the turbine FMU (velocities in, forces out) and the flow FMU (the reve
 per turbine with a ``t<i>_`` prefix), so both sides declare the same names and units. The
 grid size is the turbine model's default (16 x 32 points), fixed when an FMU is built because
 it sets the number of variables. Names are built once; the per-step copies between the FMI
-values and numpy arrays only look them up.
+values and numpy arrays go through :class:`PointBlock`, which reads all of a component's
+values with one C-level ``operator.itemgetter`` call (no Python loop per point) and writes
+them with one ``dict.update``. (The values live in ``HelixFmuBase``'s name-keyed dict, which
+pythonfmu's per-variable getters read; numpy slices by value-reference range would need that
+storage to change, docs/cosim.md "Speed".)
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, MutableMapping
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -50,6 +55,25 @@ def point_specs(prefix: str, velocity_causality: str, force_causality: str,
                                f"force on the fluid along {axis} at actuator point {k} {where}")
                   for k, name in enumerate(names)]
     return specs
+
+
+class PointBlock:
+    """One component's point variables (``names``, in point order): fast copies between the
+    FMI value dict and float arrays."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = tuple(names)
+        self._get = itemgetter(*self.names)
+        self._single = len(self.names) == 1
+
+    def read(self, values: Mapping[str, Any]) -> np.ndarray:
+        """The values of the names, float64 array (n_points,)."""
+        got = self._get(values)
+        return np.array([got] if self._single else got, dtype=float)
+
+    def write(self, values: MutableMapping[str, Any], array: np.ndarray) -> None:
+        """Store ``array`` (n_points,) under the names, as Python floats."""
+        values.update(zip(self.names, np.asarray(array, dtype=float).tolist(), strict=True))
 
 
 def read_points(values: Mapping[str, Any], names: tuple[str, ...]) -> np.ndarray:

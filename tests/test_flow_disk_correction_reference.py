@@ -1,0 +1,35 @@
+"""The filtered-disk correction against a reference saved from the all-float64 code (commit
+6cf5494, before the iteration's products went to float32 copies of the matrices).
+
+``tests/data/disk_correction_reference.npz``: the actuator points of one DTU 10 MW rotor on
+the default grid (eps 40 m, 1089 auxiliary points) and with eps = 60 m, a sheared and noisy
+sampled velocity (7 m/s at the hub), the point forces the coupled rotor gives for it, and the
+corrected velocity u_d of the float64 code. Tolerance 1e-4 m/s (the converged value must not
+move by more; float32 products of ~10 m/s values round at ~1e-6 m/s each).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helix_cosim.flow.disk_correction import FilteredDiskCorrection
+
+REFERENCE = Path(__file__).resolve().parent / "data" / "disk_correction_reference.npz"
+TOL = 1e-4  # m/s
+
+
+@pytest.mark.parametrize("case", ["default", "wide"])
+def test_correction_matches_float64_reference(case: str) -> None:
+    ref = np.load(REFERENCE)
+
+    def r(key: str) -> np.ndarray:
+        return ref[f"{case}_{key}"]
+
+    corr = FilteredDiskCorrection(r("y"), r("z"), r("area"), float(r("eps")), float(r("rho")))
+    u_d = corr.correct(r("u"), r("fx"))
+    err = np.max(np.abs(u_d - r("ud")))
+    assert err < TOL, f"{case}: max |u_d - reference| = {err:.3g} m/s"
+    assert np.max(np.abs(r("ud") - r("u"))) > 100 * TOL  # the correction is not trivial
