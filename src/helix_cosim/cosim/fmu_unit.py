@@ -2,7 +2,10 @@
 
 Kept deliberately thin (the fmpy pattern): reading the model description, instantiating with a
 logger that keeps the FMU's messages (so a Python exception inside an FMU reaches the user),
-and batched ``set_reals``/``get_reals``.
+and batched ``set_reals``/``get_reals``. A batch keeps its ctypes value-reference and value
+arrays (one pair per list of value references the master passes, built on first use), so a
+call is one ``fmi2GetReal``/``fmi2SetReal`` with no per-call list or ctypes array building
+(fmpy's ``getReal``/``setReal`` build both every call: ~1 ms per 3072 values).
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2ValueReference,
 )
 
 from helix_cosim.cosim.errors import ScenarioError
@@ -137,6 +142,21 @@ class FmuUnit:
         #: again (terminate/free on a failed pythonfmu instance crashes the process)
         self.failed = False
         self._slave: FMU2Slave | None = None
+        #: id(list of value references) -> (that list, ctypes vr array, ctypes value array,
+        #: numpy view of the value array)
+        self._batches: dict[int, tuple[list[int], Any, Any, np.ndarray]] = {}
+
+    def _batch(self, vrs: list[int]) -> tuple[list[int], Any, Any, np.ndarray]:
+        """The preallocated ctypes arrays of ``vrs`` (keyed by the list object: the master
+        passes the same lists every step; a list is not to be changed after its first use)."""
+        entry = self._batches.get(id(vrs))
+        if entry is None or entry[0] is not vrs:
+            n = len(vrs)
+            values = (fmi2Real * n)()
+            entry = (vrs, (fmi2ValueReference * n)(*vrs), values,
+                     np.ctypeslib.as_array(values))
+            self._batches[id(vrs)] = entry
+        return entry
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
         _MESSAGES[self.name] = self.messages
@@ -162,13 +182,21 @@ class FmuUnit:
         return [self.info.variables[n].value_reference for n in names]
 
     def set_reals(self, vrs: list[int], values: np.ndarray | list[float]) -> None:
+        """Set the Real variables ``vrs`` to ``values`` (one fmi2SetReal)."""
         if vrs:
-            self.slave.setReal(vrs, [float(v) for v in values])
+            _, vr_arr, val_arr, view = self._batch(vrs)
+            view[:] = np.asarray(values, dtype=float)
+            slave = self.slave
+            slave.fmi2SetReal(slave.component, vr_arr, len(vrs), val_arr)
 
     def get_reals(self, vrs: list[int]) -> np.ndarray:
+        """The Real variables ``vrs`` (a new float64 array; one fmi2GetReal)."""
         if not vrs:
             return np.empty(0)
-        return np.asarray(self.slave.getReal(vrs), dtype=float)
+        _, vr_arr, val_arr, view = self._batch(vrs)
+        slave = self.slave
+        slave.fmi2GetReal(slave.component, vr_arr, len(vrs), val_arr)
+        return view.copy()
 
     def last_error(self) -> str:
         """The FMU's latest error messages (what an exception in Python said)."""
@@ -186,3 +214,4 @@ class FmuUnit:
             except Exception:  # noqa: BLE001 - an instance may refuse terminate
                 pass
         self._slave = None
+        self._batches.clear()

@@ -50,16 +50,16 @@ class Master:
         self.rates = [w.spec.rate for w in system.units]
         index = {w.spec.name: i for i, w in enumerate(system.units)}
 
-        # tracked outputs per unit: connected sources and recorded outputs
+        # tracked outputs per unit: connected sources and recorded outputs (position of each
+        # name kept in a dict: the flow has thousands of connected outputs)
         tracked: list[list[str]] = [[] for _ in self.units]
-        for c in system.connections:
-            lst = tracked[index[c.src_unit]]
-            if c.src_var not in lst:
-                lst.append(c.src_var)
-        for unit, var in system.record:
-            lst = tracked[index[unit]]
-            if var not in lst:
-                lst.append(var)
+        position: list[dict[str, int]] = [{} for _ in self.units]
+        for unit, var in [(c.src_unit, c.src_var) for c in system.connections] + list(
+                system.record):
+            i = index[unit]
+            if var not in position[i]:
+                position[i][var] = len(tracked[i])
+                tracked[i].append(var)
         self.tracked_names = tracked
         self.tracked_vrs = [u.vrs(names) for u, names in zip(self.units, tracked, strict=False)]
         self.outputs = [np.zeros(len(n)) for n in tracked]
@@ -71,7 +71,7 @@ class Master:
         for c in system.connections:
             s, d = index[c.src_unit], index[c.dst_unit]
             pos, vrs = grouped.setdefault((d, s), ([], []))
-            pos.append(tracked[s].index(c.src_var))
+            pos.append(position[s][c.src_var])
             vrs.append(self.units[d].info.variables[c.dst_var].value_reference)
         for (d, s), (pos, vrs) in grouped.items():
             plans[d].append(_InputPlan(s, np.asarray(pos, dtype=int), vrs))
