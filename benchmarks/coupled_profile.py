@@ -97,12 +97,17 @@ def measure(stop_time: float, solver_steps: int, profile: Path | None = None) ->
         "solver_cpu_ms": case["cpu_ms_per_step"],
         "outside_cpu": 100.0 * (1.0 - solver_cpu / fig["cpu"]),
         "outside_cpu_steady": 100.0 * (1.0 - solver_cpu / run_cpu),
+        "cpu_main": fig["cpu_main"],
+        "outside_cpu_main": 100.0 * (1.0 - solver_cpu / fig["cpu_main"]),
         "units": fig["units"],
     }
 
 
 def fmi_batching_estimate(repeats: int = 20) -> None:
-    """Print the per-flow-step cost of pythonfmu's per-value get/set against numpy slices."""
+    """Print the cost of pythonfmu's per-value get/set against numpy slices, per call and per
+    flow step of the default scenario: the flow's 3072 velocities read and 3072 forces set,
+    each turbine's 1536 velocities set once and its 1536 forces read at every one of the 4
+    base steps (the master reads every connected output after each doStep)."""
     import numpy as np
 
     from helix_cosim.fmi.helix_flow_2t import HelixFlow2T
@@ -114,7 +119,7 @@ def fmi_batching_estimate(repeats: int = 20) -> None:
             t0 = time.perf_counter()
             fn()
             times.append(time.perf_counter() - t0)
-        return min(times)
+        return statistics.median(times)
 
     rows = []
     for cls, get_names, set_names in (
@@ -141,19 +146,18 @@ def fmi_batching_estimate(repeats: int = 20) -> None:
         t_set_np = best(lambda st=store, sl=set_slice, v=values: st.__setitem__(sl, v))
         rows.append((cls.__name__, len(get_vrs), len(set_vrs), t_get, t_set, t_get_np,
                      t_set_np, contiguous))
-    print("FMI value traffic per flow step (best of repeats; the flow FMU once, each turbine "
-          "FMU once):")
+    print("FMI value traffic (median of repeats; the flow FMU once, each turbine FMU once):")
     total_now = total_np = 0.0
     for name, ng, ns, tg, ts, tgn, tsn, contiguous in rows:
-        k = 1 if name == "HelixFlow2T" else 2
-        total_now += k * (tg + ts)
-        total_np += k * (tgn + tsn)
+        # per flow step: the flow gets and sets once; each of 2 turbines is read 4 times
+        k_get, k_set = (1, 1) if name == "HelixFlow2T" else (8, 2)
+        total_now += k_get * tg + k_set * ts
+        total_np += k_get * tgn + k_set * tsn
         print(f"  {name}: get {ng} values {1e3 * tg:.2f} ms, set {ns} {1e3 * ts:.2f} ms "
               f"(pythonfmu per value); as numpy slices {1e3 * tgn:.2f} / {1e3 * tsn:.2f} ms; "
               f"value references contiguous: {contiguous}")
-    print(f"  per flow step (flow + 2 turbines): {1e3 * total_now:.1f} ms now, "
-          f"{1e3 * total_np:.1f} ms by value-reference slices; the turbines' base-step reads "
-          "of their 1536 forces are every 0.2 s, i.e. 4 per flow step, and come on top")
+    print(f"  per 0.8 s flow step (flow + 2 turbines x 4 base steps): {1e3 * total_now:.1f} ms "
+          f"now, {1e3 * total_np:.1f} ms by value-reference slices")
 
 
 def main() -> None:
@@ -185,7 +189,9 @@ def main() -> None:
               f"the solver {r['outside']:.1f} % ({r['outside_steady']:.1f} % after start-up); "
               f"doStep s: {units}; CPU: solver {r['solver_cpu_ms']:.1f} ms/step, coupled "
               f"{r['cpu']:.1f} s (start-up {r['startup_cpu']:.1f} s), outside the solver "
-              f"{r['outside_cpu']:.1f} % ({r['outside_cpu_steady']:.1f} % after start-up)",
+              f"{r['outside_cpu']:.1f} % ({r['outside_cpu_steady']:.1f} % after start-up); "
+              f"main thread {r['cpu_main']:.1f} s, outside the solver "
+              f"{r['outside_cpu_main']:.1f} %",
               flush=True)
 
     def med(key: str) -> float:
@@ -204,7 +210,9 @@ def main() -> None:
     print(f"  outside the flow solver after start-up: {med('outside_steady'):.1f} %")
     print(f"  CPU time: solver alone {med('solver_cpu_ms'):.1f} ms/step, coupled run "
           f"{med('cpu'):.1f} s (start-up {med('startup_cpu'):.1f} s); outside the flow solver "
-          f"{med('outside_cpu'):.1f} %, after start-up {med('outside_cpu_steady'):.1f} %")
+          f"{med('outside_cpu'):.1f} %, after start-up {med('outside_cpu_steady'):.1f} %; "
+          f"main thread alone {med('cpu_main'):.1f} s, outside the solver "
+          f"{med('outside_cpu_main'):.1f} %")
     print(f"coupled default: real-time x{med('factor'):.2f}")
     print(f"outside the flow solver: {med('outside'):.1f} %")
     if args.profile is not None:

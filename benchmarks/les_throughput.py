@@ -153,7 +153,8 @@ def coupled_measure(stop_time: float, level: str | None = None,
     ladder level's grid when ``level`` is given) and return run.json's figures: ``wall``
     [s], ``units`` (doStep wall time per unit [s]) and ``factor`` (real-time factor), and
     ``cpu``: this process's CPU time over the run [s] (on a loaded machine a steadier
-    measure of the work than the wall time).
+    measure of the work than the wall time), ``cpu_main``: that of the calling thread alone
+    (the master and every FMU; not the heartbeat or other threads).
     ``profile``: write a cProfile of the run (FMUs included: pythonfmu runs them in this
     interpreter) to that file."""
     import cProfile
@@ -174,15 +175,15 @@ def coupled_measure(stop_time: float, level: str | None = None,
         prof = cProfile.Profile() if profile is not None else None
         if prof is not None:
             prof.enable()
-        c0 = time.process_time()
+        c0, m0 = time.process_time(), time.thread_time()
         result = run_scenario(scenario, output_dir=tmp)
-        cpu = time.process_time() - c0
+        cpu, cpu_main = time.process_time() - c0, time.thread_time() - m0
         if prof is not None:
             prof.disable()
             prof.dump_stats(str(profile))
         info = json.loads((result.folder / "run.json").read_text())
     return {"wall": info["wall_time_s"], "units": info["unit_wall_time_s"],
-            "factor": float(info["real_time_factor"]), "cpu": cpu}
+            "factor": float(info["real_time_factor"]), "cpu": cpu, "cpu_main": cpu_main}
 
 
 def solver_seconds(solver_ms_per_step: float, stop_time: float, level: str | None = None) -> float:
