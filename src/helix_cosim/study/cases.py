@@ -144,7 +144,7 @@ class StudySettings:
             case answers the open question of the helix's best frequency).
     """
 
-    resolution: str = "default"
+    resolution: str = "wake12.5"
     spin_up: float = 240.0
     averaging: float = 800.0
     seeds: tuple[int, ...] = (1,)
