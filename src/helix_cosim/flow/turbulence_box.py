@@ -135,7 +135,9 @@ def _cached_box(path: Path, spec: MannBoxSpec) -> tuple[np.ndarray | None, str]:
     if box.shape != (3, spec.nx, spec.ny, spec.nz) or box.dtype != np.float32:
         want = (3, spec.nx, spec.ny, spec.nz)
         return None, f"it has shape {box.shape} {box.dtype}, expected {want} float32"
-    if meta.get("key") != spec.key() or meta.get("sha256") != box_checksum(box):
+    if "sha256" not in meta:
+        return None, "its metadata has no checksum (written by an older version)"
+    if meta.get("key") != spec.key() or meta["sha256"] != box_checksum(box):
         return None, "its checksum does not match its metadata (damaged or replaced)"
     return box, ""
 
