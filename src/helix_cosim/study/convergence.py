@@ -542,10 +542,12 @@ MAX_TRUSTED_ORDER = 4.0
 
 
 def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
-    """The ladder's trends in words: the gains and the greedy wake level by level (first
-    seed, the only one every level has), their successive changes and, where the changes
-    shrink, a Richardson extrapolation with its stated assumptions."""
-    out = ["## Trend", ""]
+    """The ladder's trends in words: the gains and the greedy wake level by level (pooled
+    seeds where a level has two), their successive changes and, where the changes shrink
+    as a power law would, a Richardson extrapolation with its stated assumptions."""
+    out = ["## Trend", "",
+           "The criterion concerns the 5 D gain of ccw4; these lines show what else still "
+           "moves between levels (pooled seeds where a level has two).", ""]
     ladder = [lv for lv in LEVELS if lv != "default"]
     ratio = level_kernel(ladder[0]) / level_kernel(ladder[1]) if len(ladder) > 1 else 1.0
     for flow, case, column, label in (
@@ -556,8 +558,11 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
         ("caseII", BASELINE_CASE, "energy_5D_W_m2", "Case II greedy 5 D energy flux [W/m^2]"),
         ("caseI", "ccw4", "energy_5D_pct", "Case I ccw4 5 D energy gain [%]"),
     ):
-        pick = {r["level"]: r for r in rows if r["flow"] == flow and r["case"] == case
-                and r["seed"] in ("1", "0") and column in r}  # fmt: skip
+        pick: dict[str, dict[str, Any]] = {}
+        for r in rows:  # pooled seeds where a level has two, else the first seed
+            if r["flow"] == flow and r["case"] == case and column in r and (
+                    r["seed"] == "pooled" or r["level"] not in pick):  # fmt: skip
+                pick[r["level"]] = r
         pts = {lv: r[column] for lv, r in pick.items()}
         seq = [(lv, pts[lv]) for lv in ladder if lv in pts]
         if len(seq) < 2:
@@ -574,11 +579,14 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
         last_se = math.hypot(errors[-1], errors[-2])
         if last_se > abs(values[-1] - values[-2]):
             text += (f" The last change is within its combined standard error "
-                     f"({last_se:.1f}): not resolved by one seed.")  # fmt: skip
+                     f"({last_se:.1f}): not resolved.")  # fmt: skip
         if len(values) < 3:
             text += " Too few levels to judge a trend."
         elif est is None:
-            text += " The changes do not shrink: no extrapolation."
+            d1, d2 = values[-2] - values[-3], values[-1] - values[-2]
+            text += (" The last change is smaller and reverses the trend: no power-law "
+                     "extrapolation." if abs(d2) < abs(d1)
+                     else " The changes do not shrink: no extrapolation.")  # fmt: skip
         elif est[0] > MAX_TRUSTED_ORDER:
             text += (f" The last change fell much faster than a power law of the scheme's "
                      f"order would (p = {est[0]:.1f}): no limit is extrapolated.")
