@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 
 from helix_cosim.fmi.build import RECIPES, build_all
+from helix_cosim.turbine.bem import BEMRotor
+from helix_cosim.turbine.properties import load_turbine
 
 
 @pytest.fixture(scope="session")
@@ -45,3 +47,15 @@ def bem_scenario(fmu_dir: Path, strategy: str = "greedy", *, stop_time: float = 
                                             "blade_pitch_rate_3"]}},
         "turbines": [turbine],
     }
+
+
+@pytest.fixture(scope="session")
+def props():
+    """The DTU 10 MW turbine data of the package (shared by the turbine tests)."""
+    return load_turbine()
+
+
+@pytest.fixture(scope="session")
+def rotor(props):
+    """The BEM rotor of the DTU 10 MW."""
+    return BEMRotor(props)

@@ -11,20 +11,13 @@ from helix_cosim.turbine.bem import (
     buhl_thrust_coefficient,
     prandtl_loss,
 )
-from helix_cosim.turbine.properties import load_operating_curve, load_turbine
+from helix_cosim.turbine.properties import load_operating_curve
 from helix_cosim.turbine.steady import steady_operating_point
 
 BETZ = 16.0 / 27.0
 
 
-@pytest.fixture(scope="module")
-def props():
-    return load_turbine()
 
-
-@pytest.fixture(scope="module")
-def rotor(props):
-    return BEMRotor(props)
 
 
 @pytest.fixture(scope="module")

@@ -9,14 +9,10 @@ from helix_cosim.turbine.bem import BEMRotor
 from helix_cosim.turbine.blade import interpolate_blade
 from helix_cosim.turbine.coupled import CoupledRotor, make_actuator_grid, mbc_pitch_at_azimuth
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
-from helix_cosim.turbine.properties import load_turbine
 
 N_R, N_AZ = 16, 32
 
 
-@pytest.fixture(scope="module")
-def props():
-    return load_turbine()
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ import pytest
 from helix_cosim.turbine.actuator import ActuatorParameters
 from helix_cosim.turbine.bem import BEMRotor
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel, disk_average_shear_factor
-from helix_cosim.turbine.properties import load_turbine
 from helix_cosim.turbine.steady import steady_operating_point
 
 OUTPUT_NAMES = {
@@ -21,9 +20,6 @@ OUTPUT_NAMES = {
 }  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def props():
-    return load_turbine()
 
 
 def test_outputs_have_exact_interface_names(props):

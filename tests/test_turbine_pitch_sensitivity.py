@@ -23,8 +23,6 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 from scipy.optimize import brentq
 
-from helix_cosim.turbine.bem import BEMRotor
-from helix_cosim.turbine.properties import load_turbine
 from helix_cosim.turbine.steady import steady_operating_point
 
 WIND = 9.0  # m/s, the study's hub-height wind (region 2)
@@ -55,14 +53,7 @@ def _surface_table():
     return tsr, pitch, cp
 
 
-@pytest.fixture(scope="module")
-def props():
-    return load_turbine()
 
-
-@pytest.fixture(scope="module")
-def rotor(props):
-    return BEMRotor(props)
 
 
 @pytest.fixture(scope="module")

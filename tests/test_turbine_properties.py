@@ -15,11 +15,6 @@ from helix_cosim.turbine.properties import (
 )
 
 
-@pytest.fixture(scope="module")
-def props():
-    return load_turbine("dtu10mw")
-
-
 def test_scalars_in_si(props):
     assert props.n_blades == 3
     assert props.tip_radius == 89.2 and props.root_radius == 2.8
