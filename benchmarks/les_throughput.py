@@ -103,6 +103,23 @@ def _config(case: str, threads: int, precision: str, fft_workers: int,
     return FlowConfig.from_dict(data)
 
 
+def last_level_cache_bytes() -> int:
+    """Size [bytes] of the largest CPU cache (sysfs, else sysconf; 64 MiB if neither says)."""
+    sizes = []
+    for f in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*/size"):
+        text = f.read_text().strip().upper()
+        scale = {"K": 2**10, "M": 2**20, "G": 2**30}.get(text[-1:], 1)
+        digits = text.rstrip("KMG")
+        if digits.isdigit():
+            sizes.append(int(digits) * scale)
+    if not sizes and hasattr(os, "sysconf"):
+        try:
+            sizes.append(int(os.sysconf("SC_LEVEL3_CACHE_SIZE")))
+        except (ValueError, OSError):
+            pass
+    return max(sizes) if sizes and max(sizes) > 0 else 64 * 2**20
+
+
 def triad_bandwidth(n: int, repeats: int = 20) -> float:
     """Streaming bandwidth [bytes/s] of a = b + s c over float32 arrays of n values
     (3 arrays x 4 bytes per element moved; best of ``repeats``)."""
@@ -117,6 +134,15 @@ def triad_bandwidth(n: int, repeats: int = 20) -> float:
         best = min(best, time.perf_counter() - t0)
     # two passes: a = s c (read c, write a), a += b (read a, b, write a): 5 x 4 bytes
     return 5 * 4 * n / best
+
+
+def memory_triad_values(n_cells: int) -> int:
+    """Array length of the bound's triad: the field size, but at least so large that each
+    array is 4x the last-level cache. The solver streams ~30 field arrays per stage, far more
+    than the cache holds, so its bound is main memory; three arrays of a 1 M-cell float32
+    field (12 MB) would sit in a 48 MB L3 and measure the cache instead (32 vs 9 GB/s
+    measured on the 2-core development machine)."""
+    return max(n_cells, last_level_cache_bytes())  # 4 bytes a value: each array 4x the cache
 
 
 def run_case(case: str, steps: int, threads: int, precision: str, fft_workers: int,
@@ -302,11 +328,19 @@ def main() -> None:
         f"precision {args.precision}, numba threads {args.threads}, fft workers "
         f"{args.fft_workers}, {args.steps} steps"
     )
-    bandwidth = triad_bandwidth(g.n_cells)
+    n_triad = memory_triad_values(g.n_cells)
+    bandwidth = triad_bandwidth(n_triad)
     bound = bandwidth / BYTES_PER_CELL_STEP
-    print(f"triad bandwidth {bandwidth / 1e9:.1f} GB/s over {g.n_cells} float32 values: "
-          f"bound {bound / 1e6:.1f} M cell-updates/s at {BYTES_PER_CELL_STEP} bytes per "
-          "cell and step")  # fmt: skip
+    cached = triad_bandwidth(g.n_cells)
+    print(f"triad bandwidth {bandwidth / 1e9:.1f} GB/s over {n_triad} float32 values "
+          f"(main memory; {cached / 1e9:.1f} GB/s over the field's {g.n_cells}, "
+          f"cache-resident): bound {bound / 1e6:.1f} M cell-updates/s at "
+          f"{BYTES_PER_CELL_STEP} bytes per cell and step")  # fmt: skip
+    dt = _config("two-rotors-turbulent", 1, "float32", 1, args.level).dt
+    for target in (10.0, 20.0):
+        need = target / dt * g.n_cells * BYTES_PER_CELL_STEP
+        print(f"real-time x{target:g} at dt {dt:g} s needs {need / 1e9:.1f} GB/s "
+              f"({100 * need / bandwidth:.0f} % of the measured bandwidth) even at the bound")
     solver_ms = None
     for case in args.cases.split(","):
         if case not in CASES:
