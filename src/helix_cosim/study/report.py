@@ -25,6 +25,7 @@ from helix_cosim.study.cases import (
 )
 from helix_cosim.study.data import StudyRun, case_runs, select
 from helix_cosim.study.figures import all_figures
+from helix_cosim.study.floris_compare import floris_side_by_side
 from helix_cosim.study.inflow import UPSTREAM_D, profile_statistics
 from helix_cosim.study.loads import BLADE_WOEHLER, SHAFT_WOEHLER, TOWER_WOEHLER
 from helix_cosim.study.metrics import wake_rotation_rate
@@ -590,6 +591,9 @@ def analyze_study(records: Path, docs_dir: Path, note: str = "") -> Path:
     out_dir = docs_dir / "study"
     out_dir.mkdir(parents=True, exist_ok=True)
     tables = build_tables(runs, settings.sweep_cases)
+    floris_lines = floris_side_by_side(tables, runs)
+    two = tables.get("two_turbine")
+    has_floris = bool(two) and not isinstance(two, str) and "floris_power_T1_pct" in two[0]
     md = write_tables(tables, out_dir)
     figs = all_figures(
         runs,
@@ -641,8 +645,13 @@ def analyze_study(records: Path, docs_dir: Path, note: str = "") -> Path:
         "",
         md.get("two_turbine", ""),
         "CSV: `docs/study/two_turbine.csv` (absolute mean powers `power_<T>_MW` and DELs "
-        "`del_<q>_<T>_MNm` / `_MN` of T1 and T2 as well).",
+        "`del_<q>_<T>_MNm` / `_MN` of T1 and T2 as well"
+        + ("; FLORIS's changes `floris_power_<T>_pct`, T = T1, T2, total" if has_floris
+           else "")
+        + ").",
         "",
+        *floris_lines,
+        *([""] if floris_lines else []),
         *_farm_sections(md),
         "## Strouhal sweep (Case II, one turbine), relative to greedy",
         "",

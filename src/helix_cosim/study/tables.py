@@ -7,7 +7,10 @@
   versus greedy; pitch activity of T1 in absolute numbers (mean |pitch rate|, pitch-rate
   variance, actuator duty cycle).
 * Two-turbine table (``two_turbine.csv/.md``): mean power of T1, T2 and the farm, variance of
-  power and thrust and the DELs of both turbines, in percent versus greedy.
+  power and thrust and the DELs of both turbines, in percent versus greedy; with FLORIS
+  installed, the same power changes in FLORIS's emgauss model as well
+  (:mod:`helix_cosim.study.floris_compare`, columns ``floris_power_<T>_pct``, NaN where
+  FLORIS has no model of the case).
 * Strouhal sweep (``strouhal_sweep.csv/.md``): wake energy and mean disk velocity at 3, 5,
   7 D versus greedy for each swept case (DIC by default) and Strouhal number.
 * Seed to seed (``seeds.csv/.md``, with two or more inflow seeds): the main quantities of
@@ -431,7 +434,22 @@ def write_csv(rows: list[dict[str, float | str]], path: Path) -> Path:
     return path
 
 
+#: the two-turbine table's FLORIS column (study.floris_compare): its Markdown cell shows the
+#: CSV columns ``floris_power_T1_pct``, ``floris_power_T2_pct``, ``floris_power_total_pct``
+FLORIS_COLUMN = "floris_emgauss"
+FLORIS_HEADER = "FLORIS emgauss T1 / T2 / farm [%]"
+
+
+def _floris_cell(row: dict[str, float | str]) -> str:
+    values = [float(row[f"floris_power_{t}_pct"]) for t in ("T1", "T2", "total")]
+    if not all(math.isfinite(v) for v in values):
+        return "n/a"
+    return " / ".join(f"{v:+.1f}" for v in values)
+
+
 def _cell(row: dict[str, float | str], column: str) -> str:
+    if column == FLORIS_COLUMN:
+        return _floris_cell(row)
     v = row[column]
     if isinstance(v, str):
         return v
@@ -534,6 +552,10 @@ def write_tables(tables: dict[str, list | str], out_dir: Path) -> dict[str, str]
             continue
         write_csv(rows, out_dir / f"{name}.csv")
         headers = TABLE_HEADERS[name] if name in TABLE_HEADERS else seed_headers(rows)
+        if "floris_power_T1_pct" in rows[0]:  # the FLORIS side-by-side, after the farm power
+            items = list(headers.items())
+            at = [c for c, _ in items].index("power_total_pct") + 1
+            headers = dict([*items[:at], (FLORIS_COLUMN, FLORIS_HEADER), *items[at:]])
         md[name] = markdown_table(rows, headers)
         (out_dir / f"{name}.md").write_text(md[name])
     return md
