@@ -145,6 +145,8 @@ def test_table_has_the_floris_column(tmp_path) -> None:  # noqa: ANN001
     text = "\n".join(lines)
     assert "FLORIS " + str(fc.floris_version()) in text
     assert "study's targets" in text and "n/a (dic4)" in text
+    les = next(r for r in tables["two_turbine"] if r["case"] == "greedy")
+    assert f"in the LES: T1 {les['power_T1_MW']:.2f} MW" in text
 
 
 def test_without_floris_the_report_says_so(tmp_path, monkeypatch) -> None:  # noqa: ANN001

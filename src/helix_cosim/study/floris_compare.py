@@ -355,8 +355,14 @@ def wake_parameters() -> dict[str, float]:
     return dict(params)
 
 
-def setup_lines(comparison: FlorisComparison) -> list[str]:
-    """The FLORIS set-up in words, for the report."""
+def _greedy_words(row: dict) -> str:
+    t1, t2 = float(row["power_T1_MW"]), float(row["power_T2_MW"])
+    return f"T1 {t1:.2f} MW, T2 {t2:.2f} MW (T2 / T1 = {t2 / t1:.2f})"
+
+
+def setup_lines(comparison: FlorisComparison, les_greedy: dict | None = None) -> list[str]:
+    """The FLORIS set-up in words, for the report (with the greedy row of the LES table,
+    its absolute powers next to FLORIS's)."""
     inflow = comparison.inflow
     p = wake_parameters()
     fit = ", ".join(f"{k} {v:g}" for k, v in HELIX_TURBINE_FIT.items())
@@ -389,8 +395,9 @@ def setup_lines(comparison: FlorisComparison) -> list[str]:
         "helix = FLORIS's awc model on T1, amplitude in degrees, f_e = St U / D stored but "
         "unused by FLORIS, no sense of rotation (CCW and CW equal); the helix turbine's own "
         f"loss from FLORIS's IEA 10 MW fit ({fit}), there being none for the DTU 10 MW.",
-        f"- FLORIS greedy: T1 {g['power_T1_MW']:.2f} MW, T2 {g['power_T2_MW']:.2f} MW "
-        f"(T2 / T1 = {g['power_T2_MW'] / g['power_T1_MW']:.2f}).",
+        f"- Greedy in FLORIS: {_greedy_words(g)}"
+        + (f"; in the LES: {_greedy_words(les_greedy)}." if les_greedy and
+           "power_T1_MW" in les_greedy else "."),
         "- A comparison, not a target: none of our models is adjusted toward FLORIS.",
     ]
 
@@ -425,7 +432,7 @@ def floris_side_by_side(tables: dict[str, Any], runs: list) -> list[str]:
     lines = [
         "**FLORIS side-by-side** (column \"FLORIS emgauss\": the change of T1, T2 and farm "
         "power versus greedy in FLORIS's steady engineering model, same layout and inflow).",
-        *setup_lines(comparison),
+        *setup_lines(comparison, next((r for r in rows if r["case"] == BASELINE_CASE), None)),
     ]
     reasons: dict[str, list[str]] = {}
     for case, why in comparison.missing.items():
