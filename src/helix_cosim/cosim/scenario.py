@@ -40,6 +40,7 @@ STRATEGY_FMUS = {
     "helix_ccw": "HelixControllerHelixCcw.fmu",
     "helix_cw": "HelixControllerHelixCw.fmu",
     "helix_closed_loop": "HelixControllerHelixClosedLoop.fmu",
+    "rosco": "HelixControllerRosco.fmu",  # NREL ROSCO, docs/control.md
 }
 TURBINE_FMU = "HelixTurbine.fmu"
 

@@ -89,6 +89,9 @@ def flow_recipe(n_turbines: int) -> FmuRecipe:
     return FmuRecipe(f"helix_flow_{n_turbines}t.py", flow_model(n_turbines), "flow")
 
 
+#: the ROSCO controller FMU: built only where the ``rosco`` package is installed
+ROSCO_MODEL = "HelixControllerRosco"
+
 RECIPES = (
     FmuRecipe("helix_turbine.py", "HelixTurbine", "turbine"),
     FmuRecipe("helix_controller_greedy.py", "HelixControllerGreedy", "controller"),
@@ -98,6 +101,7 @@ RECIPES = (
     FmuRecipe("helix_controller_helix_cw.py", "HelixControllerHelixCw", "controller"),
     FmuRecipe("helix_controller_helix_closed_loop.py", "HelixControllerHelixClosedLoop",
               "controller"),
+    FmuRecipe("helix_controller_rosco.py", ROSCO_MODEL, "controller"),
     *(flow_recipe(n) for n in DEFAULT_FLOW_TURBINES),
 )
 
@@ -208,9 +212,57 @@ def _ignore(_dir: str, names: list[str]) -> list[str]:
     return [n for n in names if n in ("__pycache__",) or n.endswith((".pyc", ".nbi", ".nbc"))]
 
 
+def rosco_missing() -> str:
+    """Why the ROSCO FMU cannot be built here ("" when it can): the ``rosco`` package and its
+    compiled ``libdiscon.so`` are needed at build time."""
+    spec = importlib.util.find_spec("rosco")
+    if spec is None or not spec.submodule_search_locations:
+        return ("the 'rosco' package is not installed (pip install 'helix-cosim[rosco]' or "
+                f"{sys.executable} -m pip install 'rosco>=2.10')")
+    lib = Path(list(spec.submodule_search_locations)[0]) / "lib" / "libdiscon.so"
+    if not lib.is_file():
+        return f"the 'rosco' package has no compiled controller {lib}"
+    return ""
+
+
+def rosco_resources(staging: Path) -> Path:
+    """Write the ROSCO files of the controller FMU into ``staging/rosco_controller``: the
+    DISCON.IN and Cp surface tuned by ROSCO's toolbox from our data
+    (``helix_cosim.rosco.tuning``), ``lib/libdiscon.so`` and its run-time libraries
+    (``lib/deps``, from the wheel's ``rosco.libs``), and ``provenance.json``."""
+    from helix_cosim.fmi.helix_controller_rosco import RESOURCE_FOLDER
+    from helix_cosim.rosco.tuning import tuning_inputs, write_discon
+
+    why = rosco_missing()
+    if why:
+        raise FmuBuildError(f"{ROSCO_MODEL}: {why}")
+    folder = staging / RESOURCE_FOLDER
+    files = write_discon(folder)
+    package = Path(list(importlib.util.find_spec("rosco").submodule_search_locations)[0])
+    (folder / "lib" / "deps").mkdir(parents=True)
+    shutil.copy2(package / "lib" / "libdiscon.so", folder / "lib" / "libdiscon.so")
+    wheel_libs = package.parent / "rosco.libs"
+    deps = sorted(wheel_libs.glob("*.so*")) if wheel_libs.is_dir() else []
+    for dep in deps:
+        shutil.copy2(dep, folder / "lib" / "deps" / dep.name)
+    (folder / "provenance.json").write_text(json.dumps({
+        "rosco_version": files.rosco_version,
+        "library": "rosco/lib/libdiscon.so of the rosco wheel",
+        "dependencies": [d.name for d in deps],
+        "discon": files.discon.name, "performance": files.performance.name,
+        "tuning_inputs": tuning_inputs(),
+    }, indent=1, default=float))
+    return folder
+
+
 def build_fmu(recipe: FmuRecipe, out_dir: Path,
               parameters: dict[str, float] | None = None) -> Path:
     """Build, post-process and validate one of our FMUs; returns its path."""
+    if recipe.model == ROSCO_MODEL:
+        with tempfile.TemporaryDirectory(prefix="helix_rosco_build_") as tmp:
+            folder = rosco_resources(Path(tmp))
+            return build_script_fmu(FMI_DIR / recipe.script, adapter_class(recipe), out_dir,
+                                    parameters, extra_files=[folder])
     if (FMI_DIR / recipe.script).is_file():
         return build_script_fmu(FMI_DIR / recipe.script, adapter_class(recipe), out_dir,
                                 parameters)  # fmt: skip
@@ -243,9 +295,10 @@ def build_user_fmu(script: str | Path, out_dir: str | Path) -> Path:
 
 
 def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
-                     parameters: dict[str, float] | None = None) -> Path:
-    """Build ``script_path`` (defining ``cls``) with the package in resources, add units,
-    validate."""
+                     parameters: dict[str, float] | None = None,
+                     extra_files: list[Path] | None = None) -> Path:
+    """Build ``script_path`` (defining ``cls``) with the package in resources (and the files
+    or folders of ``extra_files``), add units, validate."""
     from pythonfmu.builder import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -258,7 +311,7 @@ def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
         staging = Path(tmp)
         pkg = staging / "helix_cosim"
         shutil.copytree(PACKAGE_DIR, pkg, ignore=_ignore)
-        project_files = [pkg]
+        project_files = [pkg, *(extra_files or [])]
         if params:
             pfile = staging / f"{cls.__name__}.parameters.json"
             pfile.write_text(json.dumps(params, indent=1))
@@ -269,7 +322,8 @@ def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
         sys.modules.pop(script.stem, None)
         fmu = FmuBuilder.build_FMU(
             script, dest=out_dir, project_files=project_files,
-            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+            canGetAndSetFMUstate=getattr(cls, "can_save_state", True),
+            canSerializeFMUstate=getattr(cls, "can_save_state", True),
         )
         sys.modules.pop(script.stem, None)
         if str(staging) in sys.path:
@@ -309,6 +363,12 @@ def build_all(out_dir: str | Path = "fmus", parameter_files: list[Path] | None =
             raise FmuBuildError(f"--parameters: {unknown} match no parameter of any {role} FMU")
     built = []
     for r in recipes:
+        if r.model == ROSCO_MODEL and rosco_missing():
+            if only and ROSCO_MODEL in only:
+                raise FmuBuildError(f"{ROSCO_MODEL}: {rosco_missing()}")
+            if verbose:
+                print(f"skipped {ROSCO_MODEL}: {rosco_missing()}")
+            continue
         cls = adapter_class(r)
         names = {s.name for s in cls.variable_specs()}
         params = {k: v for k, v in overrides.get(r.role, {}).items() if k in names}

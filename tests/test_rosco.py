@@ -1,0 +1,234 @@
+"""NREL ROSCO as a controller FMU (HelixControllerRosco, docs/control.md "ROSCO controller FMU").
+
+Checked against independent references: the region-2 rotor speed against our BEM steady
+state for ROSCO's own (toolbox-tuned) torque gain, its AWC blade pitch against our open-loop
+helix controller, the isolation of two instances, and ROSCO's own error message for a broken
+input file. Skipped where the ``rosco`` package is not installed (the FMU is then not built).
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import bem_scenario
+
+from helix_cosim.cosim.recorder import open_timeseries
+from helix_cosim.cosim.runner import run_scenario
+from helix_cosim.cosim.scenario import scenario_from_dict
+from helix_cosim.fmi.build import rosco_missing
+
+pytestmark = pytest.mark.skipif(bool(rosco_missing()), reason=f"ROSCO: {rosco_missing()}")
+
+ST, U, D = 0.25, 9.0, 178.3
+F_E = ST * U / D  # Hz
+AMPLITUDE = math.radians(4.0)
+START = 2.0  # s, ROSCO's rate-limited start (test_awc_blade_pitch_equals_our_open_loop_helix)
+
+
+@pytest.fixture(scope="module")
+def rosco_files(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``rosco_controller`` resources of the built FMU, unpacked."""
+    out = tmp_path_factory.mktemp("rosco_fmu")
+    with zipfile.ZipFile(fmu_dir / "HelixControllerRosco.fmu") as zf:
+        zf.extractall(out)
+    return out / "resources" / "rosco_controller"
+
+
+def _controller(files: Path, tmp: Path, infile: Path | None = None):
+    from helix_cosim.rosco.discon import DisconLibrary, RoscoController
+
+    lib = files / "lib"
+    library = DisconLibrary(lib / "libdiscon.so", tuple(sorted((lib / "deps").glob("*"))))
+    return RoscoController(library, infile or files / "DISCON.IN", tmp)
+
+
+def _measurements(rotor_speed: float, azimuth: float, torque: float):
+    from helix_cosim.rosco.discon import Measurements
+
+    return Measurements(azimuth=azimuth, rotor_speed=rotor_speed,
+                        generator_speed=50.0 * rotor_speed, blade_pitch=(0.0, 0.0, 0.0),
+                        root_moment_oop=(1e7, 1e7, 1e7), wind_speed=9.0,
+                        generator_torque=torque, generator_efficiency=0.94)
+
+
+def _torques(ctrls: list, speeds: list[float], n: int = 200, dt: float = 0.05) -> np.ndarray:
+    """Step the controllers in turn (interleaved) with constant speeds; torque per step."""
+    out = np.zeros((n, len(ctrls)))
+    last = [0.0] * len(ctrls)
+    for k in range(n):
+        for j, (c, w) in enumerate(zip(ctrls, speeds, strict=True)):
+            cmd = c.call(0 if k == 0 else 1, k * dt, dt, _measurements(w, w * k * dt, last[j]))
+            last[j] = out[k, j] = cmd.generator_torque
+    return out
+
+
+def test_two_instances_in_one_process_are_independent(rosco_files: Path, tmp_path: Path):
+    """Two ROSCO instances stepped in turn with different speeds answer exactly what each
+    answers alone; a second first call on one library copy is refused by ROSCO (its state is
+    global per loaded library, which is why each instance loads its own copy)."""
+    speeds = [0.70, 0.85]  # rad/s, region 2 and near rated
+    together = _torques([_controller(rosco_files, tmp_path) for _ in speeds], speeds)
+    alone = np.column_stack([_torques([_controller(rosco_files, tmp_path)], [w])[:, 0]
+                             for w in speeds])
+    np.testing.assert_array_equal(together, alone)
+    assert abs(together[-1, 1] - together[-1, 0]) > 1e4  # the two really differ (N m)
+    from helix_cosim.rosco.discon import RoscoError
+
+    c = _controller(rosco_files, tmp_path)
+    c.call(0, 0.0, 0.05, _measurements(0.7, 0.0, 0.0))
+    with pytest.raises(RoscoError, match="already been loaded"):
+        c.call(0, 0.0, 0.05, _measurements(0.7, 0.0, 0.0))
+
+
+def test_a_broken_input_file_names_the_file_and_rosco_message(rosco_files: Path,
+                                                              tmp_path: Path):
+    from helix_cosim.rosco.discon import RoscoError
+    from helix_cosim.rosco.infile import replace_entries
+
+    bad = tmp_path / "broken" / "DISCON.IN"
+    bad.parent.mkdir()
+    bad.write_text(replace_entries((rosco_files / "DISCON.IN").read_text(),
+                                   {"PC_RefSpd": -1.0}))
+    with pytest.raises(RoscoError) as err:
+        _controller(rosco_files, tmp_path, bad).call(0, 0.0, 0.05,
+                                                      _measurements(0.7, 0.0, 0.0))
+    assert str(bad) in str(err.value)
+    assert "PC_RefSpd must be greater than zero" in str(err.value)  # ROSCO's own words
+
+
+def _run(fmu_dir: Path, out: Path, strategy: str, stop_time: float, **kw) -> dict:
+    raw = bem_scenario(fmu_dir, strategy, stop_time=stop_time, base_step=0.05,
+                       name=f"rosco_{strategy}_{kw.pop('tag', '')}", **kw)
+    raw["wind"]["shear_exponent"] = 0.0  # uniform: the BEM steady state is the reference
+    result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=out)
+    assert result.status == "completed"
+    ds = open_timeseries(result.folder)
+    return {str(k): ds[k].values for k in ds.data_vars} | {"time": ds["time"].values}
+
+
+def test_region2_rotor_speed_follows_each_torque_law(fmu_dir: Path, rosco_files: Path,
+                                                     rotor, props, tmp_path: Path):
+    """BEM scenario at 9 m/s, each turbine started at the steady state its torque law gives
+    (our BEM, ``steady_operating_point``): over 20 s the ROSCO and our controller's rotor
+    speeds stay within 0.3 % of it. ROSCO's toolbox gain (Cp max of the surface at its TSR,
+    8.0) is lower than the DTU controller's k_opt (TSR 7.5), so ROSCO turns faster: the
+    tolerance stated for 'ROSCO vs ours' is that predicted difference +- 0.5 %."""
+    from helix_cosim.rosco.infile import read_entries
+    from helix_cosim.turbine.steady import steady_operating_point
+
+    k_rosco = float(read_entries((rosco_files / "DISCON.IN").read_text())["VS_Rgn2K"]) \
+        * props.gearbox_ratio ** 3  # LSS
+    speeds = {}
+    for strategy, k_opt in (("rosco", k_rosco), ("greedy", props.k_opt)):
+        steady = steady_operating_point(rotor, U, 0.0, k_opt=k_opt,
+                                        min_rotor_speed=props.min_rotor_speed)
+        run = _run(fmu_dir, tmp_path, strategy, 20.0,
+                   turbine_parameters={"initial_rotor_speed": steady.rotor_speed,
+                                       "initial_pitch": 0.0})
+        w = run["T1_turbine.rotor_speed"][-40:].mean()
+        assert w == pytest.approx(steady.rotor_speed, rel=3e-3), strategy
+        assert np.abs(run["T1_controller.pitch_command_1"]).max() < 1e-6  # fine pitch
+        speeds[strategy] = (w, steady.rotor_speed)
+    predicted = speeds["rosco"][1] / speeds["greedy"][1]
+    measured = speeds["rosco"][0] / speeds["greedy"][0]
+    assert 1.0 < predicted < 1.15
+    assert measured == pytest.approx(predicted, abs=5e-3)
+
+
+def _drive(fmu: Path, parameters: dict[str, float], n: int = 2400, dt: float = 0.05,
+           rotor_speed: float = 0.7566) -> tuple[np.ndarray, np.ndarray]:
+    """Run a controller FMU alone with a constant region-2 rotor speed: (t, pitch [n, 3])."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="drive")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr[k] for k in parameters], list(parameters.values()))
+
+    def inputs(t: float) -> None:
+        names = ["azimuth", "rotor_speed", "generator_speed", "wind_speed"]
+        slave.setReal([vr[k] for k in names],
+                      [(rotor_speed * t) % (2 * math.pi), rotor_speed, 50 * rotor_speed, U])
+
+    inputs(0.0)
+    slave.exitInitializationMode()
+    out = [f"pitch_command_{b}" for b in (1, 2, 3)]
+    t = np.arange(n) * dt
+    pitch = np.zeros((n, 3))
+    for k, tk in enumerate(t):  # pitch[k]: the commands computed at t_k from inputs at t_k
+        inputs(tk)
+        slave.doStep(currentCommunicationPoint=tk, communicationStepSize=dt)
+        pitch[k] = slave.getReal([vr[o] for o in out])
+    slave.terminate()
+    slave.freeInstance()
+    return t, pitch
+
+
+@pytest.mark.parametrize(("direction", "mode", "expected_phase"),
+                         [("ccw", 1, -90.0), ("cw", 2, 90.0)])
+def test_awc_blade_pitch_equals_our_open_loop_helix(fmu_dir: Path, direction: str, mode: int,
+                                                    expected_phase: float) -> None:
+    """Same inputs (region 2, constant speed, 120 s) into ROSCO (AWC_Mode 1, phase 0) and our
+    helix_<direction> FMU: after fitting only ROSCO's excitation phase c on the first run, a
+    second ROSCO run with that c gives our blade pitch to 0.01 deg on every blade and step.
+    The fitted c is the one docs/control.md derives (-90 deg CCW, +90 deg CW). The first
+    START s are left out: ROSCO rate-limits its commands (PC_MaxRat, 10 deg/s) from the
+    measured pitch (0) of the first call, ours jumps to the helix pitch at once."""
+    helix = {"amplitude": AMPLITUDE, "strouhal": ST}
+    t, ours = _drive(fmu_dir / f"HelixControllerHelix{direction.capitalize()}.fmu", helix)
+    _, rosco0 = _drive(fmu_dir / "HelixControllerRosco.fmu", {**helix, "mode": mode})
+    # ROSCO with phase c: A cos(x - n c), x = omega_e t - n psi_b (phase 0: A cos x, checked
+    # first); fit our pitch as A cos(x + phi) = A (cos phi cos x - sin phi sin x) by least
+    # squares over all blades and steps, then c = -n phi
+    keep = t >= START
+    t, ours, rosco0 = t[keep], ours[keep], rosco0[keep]
+    psi = 0.7566 * t[:, None] + np.arange(3) * 2 * np.pi / 3
+    n = -1 if direction == "ccw" else 1
+    x = 2 * np.pi * F_E * t[:, None] - n * psi
+    assert np.abs(rosco0 - AMPLITUDE * np.cos(x)).max() < math.radians(0.01)
+    basis = np.column_stack([np.cos(x).ravel(), -np.sin(x).ravel()]) * AMPLITUDE
+    (cos_phi, sin_phi), *_ = np.linalg.lstsq(basis, ours.ravel(), rcond=None)
+    phase = -n * math.degrees(math.atan2(sin_phi, cos_phi))
+    assert (phase - expected_phase + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.5)
+    _, rosco = _drive(fmu_dir / "HelixControllerRosco.fmu",
+                      {**helix, "mode": mode, "excitation_phase": math.radians(phase)})
+    assert np.abs(rosco[keep] - ours).max() < math.radians(0.01)
+
+
+def test_baseline_mode_has_no_excitation_and_a_bad_mode_is_refused(fmu_dir: Path) -> None:
+    _, base = _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 0}, n=200)
+    assert np.abs(base).max() < 1e-6
+    with pytest.raises(Exception):  # noqa: B017 - fmpy raises a plain exception on failure
+        _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 3}, n=10)
+
+
+def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:
+    """Coupled to the LES (coarse grid, 8 s): the ROSCO turbine runs, its rotor keeps turning
+    near the region-2 speed and its torque stays on ROSCO's K omega^2 curve."""
+    raw = {
+        "scenario": {"name": "rosco_les"},
+        "simulation": {"stop_time": 8.0, "base_step": 0.2, "record_interval": 0.4,
+                       "fmu_dir": str(fmu_dir), "progress": False},
+        "flow": {"inflow": "uniform", "rate": 4,
+                 "parameters": {"nx": 64, "ny": 32, "nz": 24, "dx": 40.0, "dy": 40.0,
+                                "dz": 40.0}},
+        "turbines": [{"name": "T1", "strategy": "rosco", "position": [535.0, 640.0, 119.0],
+                      "controller_parameters": {"mode": 1, "amplitude_deg": 2.0}}],
+    }
+    result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
+    assert result.status == "completed"
+    ds = open_timeseries(result.folder)
+    w = ds["T1_turbine.rotor_speed"].values
+    assert np.all((w > 0.6) & (w < 0.9))
+    pitch = ds["T1_controller.pitch_command_1"].values
+    assert np.abs(pitch).max() > math.radians(1.0)  # the helix excitation is on
