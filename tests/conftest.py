@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from helix_cosim.fmi.build import RECIPES, build_all
+from helix_cosim.fmi.build import RECIPES, ROSCO_MODEL, build_all, rosco_missing
 from helix_cosim.turbine.bem import BEMRotor
 from helix_cosim.turbine.properties import load_turbine
 
@@ -17,7 +17,9 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Folder with every helix-cosim FMU. ``make test`` passes the freshly built ``fmus/``
     through HELIX_COSIM_FMU_DIR; a bare ``pytest`` builds them into a temporary folder."""
     env = os.environ.get("HELIX_COSIM_FMU_DIR")
-    if env and all((Path(env) / f"{r.model}.fmu").is_file() for r in RECIPES):
+    # the ROSCO FMU is built only where the rosco package is installed (tests/test_rosco.py)
+    expected = [r for r in RECIPES if r.model != ROSCO_MODEL or not rosco_missing()]
+    if env and all((Path(env) / f"{r.model}.fmu").is_file() for r in expected):
         return Path(env)
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, verbose=False)

@@ -13,9 +13,11 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from helix_cosim.fmi.build import RECIPES
+from helix_cosim.fmi.build import RECIPES, ROSCO_MODEL, rosco_missing
 
-MODELS = [r.model for r in RECIPES]
+MODELS = [pytest.param(r.model, marks=pytest.mark.skipif(
+    r.model == ROSCO_MODEL and bool(rosco_missing()), reason=f"ROSCO: {rosco_missing()}"))
+    for r in RECIPES]
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -36,7 +38,9 @@ def test_fmu_validates_and_carries_units(fmu_dir: Path, model: str) -> None:
         assert "resources/helix_cosim/__init__.py" in names
         assert "resources/helix_cosim/data/dtu10mw/blade.csv" in names
         root = ET.fromstring(zf.read("modelDescription.xml"))
-    assert root.find("CoSimulation").get("canGetAndSetFMUstate") == "true"
+    # ROSCO keeps its state inside the compiled library: no FMU state save/restore
+    saves = "false" if model == ROSCO_MODEL else "true"
+    assert root.find("CoSimulation").get("canGetAndSetFMUstate") == saves
 
 
 def test_turbine_fmu_alone_spins_up(fmu_dir: Path) -> None:

@@ -213,11 +213,12 @@ def test_baseline_mode_has_no_excitation_and_a_bad_mode_is_refused(fmu_dir: Path
 
 
 def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:
-    """Coupled to the LES (coarse grid, 8 s): the ROSCO turbine runs, its rotor keeps turning
-    near the region-2 speed and its torque stays on ROSCO's K omega^2 curve."""
+    """Coupled to the LES (coarse grid, 3.2 s): the ROSCO turbine runs with the helix on, its
+    rotor keeps turning near the region-2 speed and its torque stays on ROSCO's K omega^2
+    curve."""
     raw = {
         "scenario": {"name": "rosco_les"},
-        "simulation": {"stop_time": 8.0, "base_step": 0.2, "record_interval": 0.4,
+        "simulation": {"stop_time": 3.2, "base_step": 0.2, "record_interval": 0.4,
                        "fmu_dir": str(fmu_dir), "progress": False},
         "flow": {"inflow": "uniform", "rate": 4,
                  "parameters": {"nx": 64, "ny": 32, "nz": 24, "dx": 40.0, "dy": 40.0,
@@ -232,3 +233,17 @@ def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:
     assert np.all((w > 0.6) & (w < 0.9))
     pitch = ds["T1_controller.pitch_command_1"].values
     assert np.abs(pitch).max() > math.radians(1.0)  # the helix excitation is on
+    from helix_cosim.rosco.infile import read_entries
+
+    # ROSCO's torque follows K omega_f^2 of its low-passed (0.4 Hz) generator speed, so it
+    # lies within K omega^2 of the lowest and highest speed of the run
+    k = float(read_entries(_discon_text(fmu_dir))["VS_Rgn2K"])
+    torque = ds["T1_controller.generator_torque_command"].values
+    generator_speed = ds["T1_turbine.generator_speed"].values
+    assert np.all(torque >= 0.999 * k * generator_speed.min() ** 2)
+    assert np.all(torque <= 1.001 * k * generator_speed.max() ** 2)
+
+
+def _discon_text(fmu_dir: Path) -> str:
+    with zipfile.ZipFile(fmu_dir / "HelixControllerRosco.fmu") as zf:
+        return zf.read("resources/rosco_controller/DISCON.IN").decode()

@@ -46,7 +46,8 @@ RESOURCE_FOLDER = "rosco_controller"
 
 ROSCO_PARAMETERS: tuple[VariableSpec, ...] = (
     VariableSpec("mode", "parameter", "1", "0 = baseline (greedy region 2, PI above rated), "
-                 "1 = helix CCW, 2 = helix CW (ROSCO AWC_Mode 1)", 0.0),
+                 "1 = helix CCW, 2 = helix CW (ROSCO AWC_Mode 1), -1 = AWC entries as in the "
+                 "DISCON.IN", 0.0),
     VariableSpec("amplitude", "parameter", "rad", "helix blade pitch amplitude (AWC_amp)",
                  math.radians(2.5)),
     VariableSpec("strouhal", "parameter", "1", "Strouhal number St = f_e D / U",

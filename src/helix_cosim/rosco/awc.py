@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import math
 
-#: FMU parameter ``mode`` -> (name, ROSCO azimuthal mode number n; None: no AWC)
-MODES: dict[int, tuple[str, int | None]] = {0: ("baseline", None), 1: ("helix_ccw", -1),
-                                            2: ("helix_cw", 1)}
+#: FMU parameter ``mode`` -> (name, ROSCO azimuthal mode number n; None: no AWC); -1 keeps
+#: the AWC entries of the DISCON.IN as they are (e.g. a user's closed-loop AWC tuning)
+MODES: dict[int, tuple[str, int | None]] = {-1: ("as_in_file", None), 0: ("baseline", None),
+                                            1: ("helix_ccw", -1), 2: ("helix_cw", 1)}
 
 
 def mode_name(mode: float) -> str:
@@ -32,10 +33,12 @@ def mode_name(mode: float) -> str:
 
 def awc_entries(mode: float, amplitude: float, frequency: float,
                 phase: float) -> dict[str, float | int | list[float]]:
-    """DISCON.IN entries for ``mode`` (0, 1, 2), blade amplitude [rad], excitation frequency
-    f_e [Hz] and phase c [rad]."""
+    """DISCON.IN entries for ``mode`` (-1, 0, 1, 2), blade amplitude [rad], excitation
+    frequency f_e [Hz] and phase c [rad]."""
     mode_name(mode)
     n = MODES[int(mode)][1]
+    if mode == -1:
+        return {}
     if n is None:
         return {"AWC_Mode": 0}
     for name, value in (("amplitude", amplitude), ("frequency", frequency)):
@@ -43,5 +46,6 @@ def awc_entries(mode: float, amplitude: float, frequency: float,
             raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     if not math.isfinite(phase):
         raise ValueError(f"excitation_phase must be finite, got {phase!r}")
+    clock = math.degrees(phase) % 360.0  # ROSCO wants [0, 360)
     return {"AWC_Mode": 1, "AWC_NumModes": 1, "AWC_n": [n], "AWC_freq": [frequency],
-            "AWC_amp": [math.degrees(amplitude)], "AWC_clockangle": [math.degrees(phase) % 360.0]}  # ROSCO wants [0, 360)
+            "AWC_amp": [math.degrees(amplitude)], "AWC_clockangle": [clock]}
