@@ -247,3 +247,41 @@ def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:
 def _discon_text(fmu_dir: Path) -> str:
     with zipfile.ZipFile(fmu_dir / "HelixControllerRosco.fmu") as zf:
         return zf.read("resources/rosco_controller/DISCON.IN").decode()
+
+
+def test_build_without_rosco_names_the_reason(monkeypatch, tmp_path: Path) -> None:
+    """Asked for explicitly where ROSCO is missing, the build says why (``make fmus``
+    skips the FMU with the same reason and builds the others)."""
+    from helix_cosim.fmi import build
+
+    monkeypatch.setattr(build, "rosco_missing", lambda: "the 'rosco' package is not installed")
+    with pytest.raises(build.FmuBuildError, match="HelixControllerRosco: the 'rosco' package"):
+        build.build_all(tmp_path, only=["HelixControllerRosco"], verbose=False)
+
+
+def test_mode_and_awc_entries() -> None:
+    from helix_cosim.rosco.awc import awc_entries
+
+    ccw = awc_entries(1, math.radians(4.0), F_E, -math.pi / 2)
+    assert ccw["AWC_n"] == [-1] and ccw["AWC_clockangle"] == [pytest.approx(270.0)]
+    assert ccw["AWC_amp"] == [pytest.approx(4.0)] and ccw["AWC_freq"] == [F_E]
+    assert awc_entries(2, 0.1, F_E, 0.0)["AWC_n"] == [1]
+    assert awc_entries(0, 0.1, F_E, 0.0) == {"AWC_Mode": 0}
+    assert awc_entries(-1, 0.1, F_E, 0.0) == {}
+    with pytest.raises(ValueError, match=r"mode 5.*0 \(baseline\), 1 \(helix_ccw\)"):
+        awc_entries(5, 0.1, F_E, 0.0)
+
+
+def test_the_fmu_records_the_rosco_version_and_tuning_inputs(fmu_dir: Path,
+                                                             rosco_files: Path) -> None:
+    import importlib.metadata
+
+    from helix_cosim.fmi.helix_controller_rosco import provenance
+    from helix_cosim.rosco.tuning import tuning_inputs
+
+    record = provenance(rosco_files.parent)
+    assert record["rosco_version"] == importlib.metadata.version("rosco")
+    assert record["tuning_inputs"]["turbine_params"]["TSR_operational"] == \
+        tuning_inputs()["turbine_params"]["TSR_operational"]
+    header = _discon_text(fmu_dir).splitlines()[0]
+    assert f"ROSCO toolbox {record['rosco_version']}" in header

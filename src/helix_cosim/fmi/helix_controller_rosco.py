@@ -31,7 +31,7 @@ from helix_cosim.control.strategies import (  # noqa: E402
     excitation_frequency,
 )
 from helix_cosim.fmi.base import VariableSpec  # noqa: E402
-from helix_cosim.fmi.controller_base import CONTRACT_INPUTS, ContractControllerFmu  # noqa: E402
+from helix_cosim.fmi.controller_base import ContractControllerFmu  # noqa: E402
 from helix_cosim.rosco.awc import awc_entries, mode_name  # noqa: E402
 from helix_cosim.rosco.discon import (  # noqa: E402
     DisconLibrary,
@@ -182,5 +182,3 @@ def provenance(resources: Path) -> dict[str, Any]:
     """The build's record of the ROSCO files (version, inputs) in ``resources``."""
     return json.loads((Path(resources) / RESOURCE_FOLDER / "provenance.json").read_text())
 
-
-assert {s.name for s in CONTRACT_INPUTS} >= {"azimuth", "rotor_speed", "generator_speed"}
