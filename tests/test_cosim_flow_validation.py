@@ -49,7 +49,10 @@ def test_rotor_in_the_fringe_outside_or_below_ground(fmu_dir: Path) -> None:
     lx = grid["nx"] * grid["dx"]
     raw = _with(fmu_dir)
     raw["turbines"][0]["position"][0] = lx - 100.0
-    _refused(raw, "turbine 0", "upstream of the fringe")
+    msg = _refused(raw, "turbine 0", "upstream of the fringe")
+    # the fix is named: the domain length that puts the rotor upstream of the fringe
+    fringe = lx - float(msg.split("fringe that starts at ")[1].split(" m")[0])
+    assert f"a domain_length above {lx - 100.0 + fringe:g} m fits it" in msg
     raw = _with(fmu_dir)
     raw["turbines"][0]["position"][1] = -50.0
     _refused(raw, "turbine 0: y = -50")

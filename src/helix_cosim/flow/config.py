@@ -232,6 +232,9 @@ class FlowConfig:
                 raise ValueError(
                     f"turbine {n}: x = {t.x:g} m must be in [0, {fringe_start:g}) m, upstream "
                     f"of the fringe that starts at {fringe_start:g} m (domain length {g.lx:g} m)"
+                    + (f"; a domain_length above {t.x + self.fringe.length:g} m fits it (leave "
+                       "room for its wake too: the study keeps 7 D before the fringe)"
+                       if t.x >= fringe_start else "")
                 )
             if not 0.0 <= t.y < g.ly:
                 raise ValueError(f"turbine {n}: y = {t.y:g} m must be in [0, {g.ly:g}) m")
