@@ -54,6 +54,18 @@ def test_a_failed_run_teaches_no_cost() -> None:
     assert p.eta_seconds({}) is None
 
 
+def test_the_line_gives_the_rate_of_runs() -> None:
+    """Runs per wall hour since the invocation started: two runs in half an hour is 4/h."""
+    import time
+
+    p = StudyProgress(STOP, KINDS, n_workers=2, started=time.perf_counter() - 1800.0)
+    assert "0/4 runs done (0.0 runs/h)" in p.line({})
+    p.finish("a_2T", 900.0, completed=True)
+    p.finish("c_1T", 100.0, completed=False)  # a failed run ended too
+    assert p.runs_per_hour() == pytest.approx(4.0, rel=1e-3)
+    assert "2/4 runs done (4.0 runs/h)" in p.line({})
+
+
 def test_a_running_simulation_refreshes_its_run_json(
     fmu_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

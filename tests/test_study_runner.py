@@ -70,14 +70,15 @@ def test_the_run_processes_leave_no_temporary_folders(study: tuple[Path, list]) 
 
 
 def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
-    """Every progress line has the runs done, the running runs, the simulated time, the rate
-    and an ETA field (a number once a cost is known; the ETA arithmetic itself is tested in
-    test_study_progress.py)."""
+    """Every progress line has the runs done and their rate, the running runs, the simulated
+    time, its rate and an ETA field (a number once a cost is known; the ETA arithmetic itself
+    is tested in test_study_progress.py)."""
     _, messages = study
     lines = [m for m in messages if m.lstrip().startswith("progress:")]
     assert lines, messages
     pattern = re.compile(
-        r"progress: [0-2]/2 runs done, running caseII_1T_s1_\S+ \d+ %.*; "
+        r"progress: [0-2]/2 runs done \([\d.]+ runs/h\), "
+        r"running caseII_1T_s1_\S+ \d+ %.*; "
         r"\d+/12 s simulated, [\d.]+ simulated s per wall s; "
         r"ETA (unknown|\d+ min \(\d\d:\d\d\))$"
     )

@@ -118,8 +118,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="Case I excitation periods after its spin-up",
     )
     p.add_argument(
-        "--workers", type=int, default=None, help="parallel runs (default: the available cores)"
+        "--workers", type=int, default=None,
+        help="local worker processes, i.e. parallel runs (default: the available cores)",
     )
+    p.add_argument("--scheduler", default=None,
+                   help="run on the existing dask cluster of this scheduler (tcp://HOST:PORT); "
+                   "its workers must see --output-dir at the same path")  # fmt: skip
     p.add_argument("--note", default="", help="model/calibration state, quoted in the report")
     p.add_argument("--no-run", action="store_true",
                    help="no simulations: record the finished runs of --output-dir, then "
@@ -131,6 +135,12 @@ def _input_error(args: argparse.Namespace) -> str | None:
     """What is wrong with the options that no settings check sees (None: nothing)."""
     if args.workers is not None and args.workers < 1:
         return f"--workers must be >= 1, got {args.workers}"
+    if args.scheduler is not None:
+        from helix_cosim.study.cluster import scheduler_address_problem
+
+        problem = scheduler_address_problem(args.scheduler)
+        if problem is not None:
+            return problem
     if not args.no_run:
         fmu_dir = Path(args.fmu_dir)
         if not fmu_dir.is_dir():
@@ -198,6 +208,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 args.output_dir,
                 args.fmu_dir,
                 workers=args.workers,
+                scheduler=args.scheduler,
                 note=args.note,
                 log=log,
                 on_completed=lambda o: collect_records(args.output_dir, records,

@@ -1,4 +1,5 @@
-"""Progress of a study: simulated time done, rate and an ETA over runs of unequal cost.
+"""Progress of a study: runs done and their rate, simulated time done and its rate, and an
+ETA over runs of unequal cost.
 
 A study mixes runs that cost very differently (a two-turbine run at 20 m costs about four
 times a single-turbine one), so one study-wide rate would give a poor ETA while the queue
@@ -77,8 +78,14 @@ class StudyProgress:
         workers = max(1, min(self.n_workers, len(self.stop_times) - len(self.finished)))
         return remaining / workers
 
+    def runs_per_hour(self) -> float:
+        """Runs ended (completed or failed) per wall hour since the invocation started."""
+        elapsed = time.perf_counter() - self.started
+        return 3600.0 * len(self.finished) / elapsed if elapsed > 0 else 0.0
+
     def line(self, running: dict[str, RunProgress]) -> str:
-        """One progress line: runs done, simulated time, rate, ETA."""
+        """One progress line: runs done and their rate, the running runs, simulated time and
+        its rate, ETA."""
         total = sum(self.stop_times.values())
         done = sum(self.stop_times[r] for r in self.finished) + sum(
             p.simulated for p in running.values()
@@ -97,7 +104,8 @@ class StudyProgress:
             at = time.strftime("%H:%M", time.localtime(time.time() + eta))
             eta_text = f"ETA {eta / 60:.0f} min ({at})"
         return (
-            f"  progress: {len(self.finished)}/{len(self.stop_times)} runs done"
+            f"  progress: {len(self.finished)}/{len(self.stop_times)} runs done "
+            f"({self.runs_per_hour():.1f} runs/h)"
             + (f", running {now}" if now else "")
             + f"; {done:.0f}/{total:.0f} s simulated, {rate:.1f} simulated s per wall s; {eta_text}"
         )

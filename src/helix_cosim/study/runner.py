@@ -1,4 +1,5 @@
-"""Run the study's simulations: resumable, one process per run, parallel up to the cores.
+"""Run the study's simulations on Dask: resumable, one process per run, parallel on a local
+or an existing cluster.
 
 Layout of the study folder (default ``results/study``):
 
@@ -24,11 +25,18 @@ Layout of the study folder (default ``results/study``):
 * ``runs/.failed/<run id>-<hash>/``: the partial results of a failed run (recomputed next
   time); ``runs/.tmp/``: the run processes' temporary files (the FMUs' extraction folders).
 
-Each run is a separate Python process (``python -c WORKER_CODE``), one system per process as
-pythonfmu needs; success is judged from the run's ``run.json`` and ``timeseries.nc``
-(:func:`completion_problem`), not from the exit code (a pythonfmu 0.7 process may abort at
-interpreter exit after finishing, docs/cosim.md). On Linux a run process dies with the study
-process (PR_SET_PDEATHSIG), so no orphan writes into a folder a later study owns.
+The runs are Dask tasks (``dask.distributed``): by default on a LocalCluster of
+single-threaded worker processes on this machine (``workers`` of them, the available cores),
+or on an existing cluster by its scheduler's address (:mod:`helix_cosim.study.cluster`). Each
+task starts the run as a separate Python process (``python -c WORKER_CODE``,
+:mod:`helix_cosim.study.run_task`), one system per process as pythonfmu needs, on the frozen
+code; success is judged here, in the study process, from the run's ``run.json`` and
+``timeseries.nc`` (:func:`completion_problem`), not from the exit code (a pythonfmu 0.7
+process may abort at interpreter exit after finishing, docs/cosim.md). A run's failure (its
+process, or its task: a worker that died) fails that run only. On Linux a run process dies
+with its worker and the local workers with the study process, so no orphan writes into a
+folder a later study owns; on SIGINT/SIGTERM the study stops its runs (each writes status
+"interrupted") before it writes study.json.
 """
 
 from __future__ import annotations
@@ -40,9 +48,8 @@ import math
 import os
 import shutil
 import signal
-import subprocess
-import sys
 import time
+import uuid
 import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -51,14 +58,22 @@ from pathlib import Path
 from typing import Any
 
 from helix_cosim.study.cases import RunSpec, StudySettings
+from helix_cosim.study.cluster import open_client, scheduler_address_problem, worker_threads
 from helix_cosim.study.progress import RunProgress, StudyProgress
+from helix_cosim.study.run_task import (  # noqa: F401 - WORKER_CODE: the runs' program
+    SCENARIO_FILE,
+    STOP_GRACE_SECONDS,
+    WORKER_CODE,
+    WORKER_LOG,
+    execute_run,
+)
 
 CASE_FILE = "case.json"
 STUDY_FILE = "study.json"
 LOCK_FILE = "study.lock"
-#: how often the scheduler looks for finished run processes [s]
+#: how often the study looks for finished runs' tasks [s]
 POLL_SECONDS = 0.5
-#: how often the scheduler logs a progress line (runs done, rate, ETA) [s]
+#: how often the study logs a progress line (runs done, rate, ETA) [s]
 PROGRESS_SECONDS = 60.0
 
 
@@ -244,92 +259,16 @@ class RunOutcome:
     folder: str = ""  # its folder under runs/ (run id and hash)
 
 
-#: the program of a run's process: the master and FMUs from the frozen package on PYTHONPATH.
-#: argv: scenario.json, results folder, the study process's pid. On Linux the process gets
-#: SIGKILL when the study process dies (and exits at once if it already has).
-WORKER_CODE = """
-import os, sys, json
-if sys.platform.startswith("linux"):
-    import ctypes, signal
-    ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-    if os.getppid() != int(sys.argv[3]):
-        os._exit(1)
-from pathlib import Path
-from helix_cosim.cosim import fmu_unit
-from helix_cosim.cosim.runner import run_system
-from helix_cosim.cosim.scenario import scenario_from_dict
-from helix_cosim.cosim.wiring import build_system
-raw = json.loads(Path(sys.argv[1]).read_text())
-code = 0
-try:
-    system = build_system(scenario_from_dict(raw, source=sys.argv[1]))
-    run_system(system, Path(sys.argv[2]), progress=False)
-except BaseException as exc:
-    print(f"run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-    code = getattr(exc, "exit_code", 1)
-fmu_unit._cleanup()  # the FMUs' extraction folders (os._exit skips atexit)
-sys.stdout.flush()
-sys.stderr.flush()
-os._exit(code)  # skip interpreter teardown: pythonfmu 0.7 may abort there (docs/cosim.md)
-"""
-WORKER_LOG = "worker.log"
-SCENARIO_FILE = "scenario.json"
-
-
-def _child_env(code_dir: Path, tmp: Path) -> dict[str, str]:
-    """The run process's environment: the frozen package first on the path; temporary files
-    in ``tmp`` (removed after the run, even if the process was killed); one BLAS thread
-    (OpenBLAS workers left spinning after a small matrix product stole the second core from
-    numba: an LES step of 119 ms took 71 ms with OPENBLAS_NUM_THREADS=1, measured on 2
-    cores); numba's own default is one thread per flow model."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(code_dir)
-    env["TMPDIR"] = str(tmp)
-    env["OPENBLAS_NUM_THREADS"] = "1"
-    env.setdefault("OMP_NUM_THREADS", "1")
-    env.setdefault("MKL_NUM_THREADS", "1")
-    return env
-
-
-@dataclass
-class _Active:
-    run: RunSpec
-    proc: subprocess.Popen
-    log: Any
-    started: float
-    identity: dict[str, Any]
-    folder: str  # the run's folder name under runs/
-
-
-def _start(run: RunSpec, root: Path, frozen: Path, digest: str, code_dir: Path) -> _Active:
-    """Prepare ``runs/.partial/<folder>`` and start the run's process."""
-    name = run_folder_name(run, digest)
-    partial = root / "runs" / ".partial" / name
-    tmp = root / "runs" / ".tmp" / name
-    for d in (partial, tmp):
-        shutil.rmtree(d, ignore_errors=True)
-        d.mkdir(parents=True)
-    (partial / SCENARIO_FILE).write_text(json.dumps(run.scenario_dict(frozen), indent=2))
-    log = (partial / WORKER_LOG).open("w")
-    proc = subprocess.Popen(
-        [sys.executable, "-c", WORKER_CODE, str(partial / SCENARIO_FILE), str(partial),
-         str(os.getpid())],
-        cwd=str(root),
-        env=_child_env(code_dir, tmp),
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    return _Active(run, proc, log, time.perf_counter(), run_identity(run, digest), name)
-
-
-def _run_progress(active: _Active, root: Path) -> RunProgress:
-    """How far a running run is, from the run.json its process refreshes."""
+def _run_progress(root: Path, folder: str) -> RunProgress | None:
+    """How far a run is, from the run.json its process refreshes (None: not started yet, the
+    task is still queued or its process is loading the FMUs)."""
     try:
-        info = json.loads((root / "runs" / ".partial" / active.folder / "run.json").read_text())
+        info = json.loads((root / "runs" / ".partial" / folder / "run.json").read_text())
         simulated = float(info.get("simulated_time_s", 0.0))
-    except (OSError, ValueError, TypeError):  # not written yet
-        simulated = 0.0
-    return RunProgress(time.perf_counter() - active.started, simulated)
+        elapsed = float(info.get("wall_time_s", 0.0))
+    except (OSError, ValueError, TypeError):  # not written yet, or being replaced
+        return None
+    return RunProgress(elapsed, simulated)
 
 
 def _set_aside(folder: Path, failed_root: Path) -> None:
@@ -341,18 +280,27 @@ def _set_aside(folder: Path, failed_root: Path) -> None:
     os.replace(folder, target)
 
 
-def _finish(active: _Active, root: Path) -> RunOutcome:
-    """Judge a finished process by its results; move the folder to runs/ or runs/.failed.
-    A finished run is never replaced: the folder name holds the identity's hash."""
-    active.log.close()
-    run = active.run
+def _finish(run: RunSpec, root: Path, digest: str, result: dict[str, Any] | None,
+            task_error: str | None = None) -> RunOutcome:  # fmt: skip
+    """Judge a run whose task ended by its results; move the folder to runs/ or runs/.failed.
+    ``result``: what the task returned (:func:`run_task.execute_run`), None when the task
+    itself failed with ``task_error`` (e.g. its worker died). A finished run is never
+    replaced: the folder name holds the identity's hash."""
+    name = run_folder_name(run, digest)
     runs = root / "runs"
-    partial = runs / ".partial" / active.folder
-    shutil.rmtree(runs / ".tmp" / active.folder, ignore_errors=True)
-    wall = time.perf_counter() - active.started
-    h = identity_hash(active.identity)
-    case = {"run_id": run.run_id, "hash": h, "identity": active.identity, "status": "failed",
-            "wall_time_s": wall, "error": None, "exit_code": active.proc.returncode}
+    partial = runs / ".partial" / name
+    shutil.rmtree(runs / ".tmp" / name, ignore_errors=True)
+    identity = run_identity(run, digest)
+    h = identity_hash(identity)
+    wall = float(result["wall_time_s"]) if result else 0.0
+    exit_code = result["exit_code"] if result else None
+    case = {"run_id": run.run_id, "hash": h, "identity": identity, "status": "failed",
+            "wall_time_s": wall, "error": None, "exit_code": exit_code,
+            "worker": {k: result[k] for k in ("host", "worker_pid") if k in result}
+            if result else None}  # fmt: skip
+    if not partial.is_dir():  # the task never started its run
+        error = task_error or "the run's folder was never made"
+        return RunOutcome(run.run_id, "failed", wall, error, name)
     (partial / CASE_FILE).write_text(json.dumps(case, indent=2))  # completion_problem reads it
     problem = completion_problem(partial, h)
     if problem is None:
@@ -364,18 +312,27 @@ def _finish(active: _Active, root: Path) -> RunOutcome:
             info = {}
         log_path = partial / WORKER_LOG
         log_tail = log_path.read_text()[-2000:].strip() if log_path.is_file() else ""
-        case["error"] = info.get("error") or (
-            f"{problem}; exit code {active.proc.returncode}: {log_tail}"
+        case["error"] = info.get("error") or task_error or (
+            f"{problem}; exit code {exit_code}: {log_tail}"
         )
     (partial / CASE_FILE).write_text(json.dumps(case, indent=2))
-    final = runs / active.folder
+    final = runs / name
     if problem is not None:
         _set_aside(partial, runs / ".failed")
-        return RunOutcome(run.run_id, "failed", wall, case["error"], active.folder)
+        return RunOutcome(run.run_id, "failed", wall, case["error"], name)
     if final.exists():  # an unfinished leftover of the same identity (a finished one is reused)
         _set_aside(final, runs / ".failed")
     os.replace(partial, final)
-    return RunOutcome(run.run_id, "completed", wall, None, active.folder)
+    return RunOutcome(run.run_id, "completed", wall, None, name)
+
+
+def _task_result(future: Any) -> tuple[dict[str, Any] | None, str | None]:
+    """A finished future's result, or None and why its task failed (the worker died
+    repeatedly: KilledWorker; the task raised; it was cancelled)."""
+    try:
+        return future.result(), None
+    except Exception as exc:  # noqa: BLE001 - every task failure is one failed run
+        return None, f"dask task failed: {type(exc).__name__}: {exc}".splitlines()[0]
 
 
 def _update_study_file(
@@ -463,26 +420,13 @@ def _invocation(started: float, n_workers: int, outcomes: list[RunOutcome],
     }
 
 
-def _stop(active: list[_Active]) -> None:
-    """Stop the run processes still going (SIGTERM: they write 'interrupted' and exit)."""
-    for a in active:
-        if a.proc.poll() is None:
-            a.proc.terminate()
-    for a in active:
-        try:
-            a.proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            a.proc.kill()
-            a.proc.wait()
-        a.log.close()
-
-
 def run_study(
     runs: Sequence[RunSpec],
     root: Path,
     fmu_dir: Path,
     *,
     workers: int | None = None,
+    scheduler: str | None = None,
     note: str = "",
     freeze_code: bool = True,
     log: Callable[[str], None] = print,
@@ -494,7 +438,10 @@ def run_study(
         runs: the runs (``cases.study_runs``); they share one StudySettings.
         root: the study folder.
         fmu_dir: folder with the built FMUs (copied into ``root`` first).
-        workers: parallel processes (None: the available cores; never more than the runs).
+        workers: worker processes of the local Dask cluster (None: the available cores;
+            never more than the runs); ignored with ``scheduler``.
+        scheduler: address (``tcp://host:port``) of an existing Dask cluster to run on, whose
+            workers see ``root`` at the same path; None: a LocalCluster on this machine.
         note: free text stored in ``study.json`` and the report (e.g. the model's
             calibration state).
         freeze_code: run the package embedded in the flow FMU (default); False: the
@@ -504,18 +451,22 @@ def run_study(
         on_completed: called with the outcome of each run as soon as it completed (e.g. to
             write its compact record); an exception there is logged, the study goes on.
     Returns the outcome of every run, in completion order. Raises StudyBusy when another
-    study holds ``root``, ValueError for bad arguments, StudyInterrupted after SIGINT or
-    SIGTERM (study.json records the invocation).
+    study holds ``root``, ValueError for bad arguments (a malformed or silent scheduler
+    address), StudyInterrupted after SIGINT or SIGTERM (study.json records the invocation).
     """
     if not runs:
         raise ValueError("runs is empty: nothing to simulate")
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if scheduler is not None:
+        problem = scheduler_address_problem(scheduler)
+        if problem is not None:
+            raise ValueError(problem)
     root = Path(root).resolve()  # the run processes work in root: absolute paths only
     root.mkdir(parents=True, exist_ok=True)
     with study_lock(root):
-        return _run_locked(runs, root, Path(fmu_dir).resolve(), workers, note, freeze_code, log,
-                           on_completed)  # fmt: skip
+        return _run_locked(runs, root, Path(fmu_dir).resolve(), workers, scheduler, note,
+                           freeze_code, log, on_completed)  # fmt: skip
 
 
 def _run_locked(
@@ -523,6 +474,7 @@ def _run_locked(
     root: Path,
     fmu_dir: Path,
     workers: int | None,
+    scheduler: str | None,
     note: str,
     freeze_code: bool,
     log: Callable[[str], None],
@@ -540,10 +492,11 @@ def _run_locked(
         digest += "-live"  # not the FMUs' code: never mistaken for a frozen run
     shutil.rmtree(root / "runs" / ".tmp", ignore_errors=True)  # of killed runs; we hold the lock
     todo, plan = _plan(runs, root, digest)
-    n_workers = min(workers or available_cores(), max(1, len(todo)))
+    n_local = min(workers or available_cores(), max(1, len(todo)))
+    where = f"the dask cluster {scheduler}" if scheduler else f"{n_local} local worker(s)"
     log(
         f"study: {len(runs)} runs, {len(runs) - len(todo)} already complete, "
-        f"{len(todo)} to simulate on {n_workers} process(es); FMUs {digest}"
+        f"{len(todo)} to simulate on {where}; FMUs {digest}"
     )
     for line in plan:
         log(line)
@@ -553,13 +506,7 @@ def _run_locked(
         for r in runs
         if r not in todo
     ]
-    queue, active = list(todo), []
-    progress = StudyProgress(
-        {r.run_id: r.stop_time for r in todo},
-        {r.run_id: f"{r.flow_set}_{r.layout}" for r in todo},
-        n_workers,
-    )
-    next_progress = time.perf_counter() + PROGRESS_SECONDS
+    n_workers = n_local
 
     def _terminate(signum: int, frame: Any) -> None:  # SIGTERM: stop like Ctrl-C
         raise StudyInterrupted(signum)
@@ -567,34 +514,16 @@ def _run_locked(
     previous = signal.signal(signal.SIGTERM, _terminate)
     interrupted = True
     try:
-        while queue or active:
-            while queue and len(active) < n_workers:
-                active.append(_start(queue.pop(0), root, frozen, digest, code_dir))
-            time.sleep(POLL_SECONDS)
-            for a in [a for a in active if a.proc.poll() is not None]:
-                active.remove(a)
-                out = _finish(a, root)
-                outcomes.append(out)
-                progress.finish(out.run_id, out.wall_time, out.status == "completed")
-                done = sum(o.status != "skipped" for o in outcomes)
-                msg = f"  [{done}/{len(todo)}] {out.run_id}: {out.status} ({out.wall_time:.0f} s)"
-                log(msg + (f": {out.error}" if out.error else ""))
-                if on_completed is not None and out.status == "completed":
-                    try:
-                        on_completed(out)
-                    except Exception as exc:  # noqa: BLE001 - a finished run must not stop the rest
-                        log(f"  {out.run_id}: after-run step failed: {type(exc).__name__}: {exc}")
-            if time.perf_counter() > next_progress and active:
-                log(progress.line({a.run.run_id: _run_progress(a, root) for a in active}))
-                next_progress = time.perf_counter() + PROGRESS_SECONDS
+        if todo:
+            n_workers = _dispatch(todo, root, frozen, digest, code_dir, n_local, scheduler,
+                                  log, on_completed, outcomes)  # fmt: skip
         interrupted = False
     except StudyInterrupted:
         raise
     except KeyboardInterrupt:
         raise StudyInterrupted(signal.SIGINT) from None
-    finally:  # interrupted: stop the runs still going; their partial folders are redone
+    finally:  # interrupted: the runs still going were stopped; their partial folders are redone
         signal.signal(signal.SIGTERM, previous)
-        _stop(active)
         _update_study_file(
             root,
             settings,
@@ -604,3 +533,103 @@ def _run_locked(
             note,
         )
     return outcomes
+
+
+def _dispatch(
+    todo: list[RunSpec],
+    root: Path,
+    frozen: Path,
+    digest: str,
+    code_dir: Path,
+    n_local: int,
+    scheduler: str | None,
+    log: Callable[[str], None],
+    on_completed: Callable[[RunOutcome], None] | None,
+    outcomes: list[RunOutcome],
+) -> int:
+    """Submit every run of ``todo`` as a Dask task, judge each as its task ends (appending to
+    ``outcomes``), log progress; on an interrupt stop the runs still going before the
+    interrupt goes on. Returns the worker threads the runs had."""
+    with open_client(scheduler, n_local, log) as client:
+        from distributed import Event
+
+        n_workers = worker_threads(client)
+        stop = Event(f"helix-study-stop-{uuid.uuid4().hex}", client=client)
+        futures = {}
+        for i, r in enumerate(todo):  # the study's order: the dearest runs first
+            name = run_folder_name(r, digest)
+            futures[client.submit(
+                execute_run, str(root), name, r.scenario_dict(frozen), str(code_dir), stop.name,
+                key=f"helix-run-{name}-{uuid.uuid4().hex[:8]}", priority=len(todo) - i,
+                pure=False, retries=0,
+            )] = r  # fmt: skip
+        progress = StudyProgress(
+            {r.run_id: r.stop_time for r in todo},
+            {r.run_id: f"{r.flow_set}_{r.layout}" for r in todo},
+            n_workers,
+        )
+        next_progress = time.perf_counter() + PROGRESS_SECONDS
+        pending = dict(futures)
+        try:
+            while pending:
+                time.sleep(POLL_SECONDS)
+                for future in [f for f in pending if f.done()]:
+                    run = pending.pop(future)
+                    out = _finish(run, root, digest, *_task_result(future))
+                    _report(out, len(todo), outcomes, progress, log, on_completed)
+                if time.perf_counter() > next_progress and pending:
+                    if scheduler is not None:  # a cluster may grow or shrink
+                        progress.n_workers = worker_threads(client)
+                    running = {
+                        r.run_id: p for r in pending.values()
+                        if (p := _run_progress(root, run_folder_name(r, digest))) is not None
+                    }  # fmt: skip
+                    log(progress.line(running))
+                    next_progress = time.perf_counter() + PROGRESS_SECONDS
+        except BaseException:
+            _stop(client, stop, pending, root, digest, outcomes)
+            raise
+    return n_workers
+
+
+def _report(out: RunOutcome, n_todo: int, outcomes: list[RunOutcome], progress: StudyProgress,
+            log: Callable[[str], None],
+            on_completed: Callable[[RunOutcome], None] | None) -> None:  # fmt: skip
+    """Book a judged run: outcomes, progress, its log line, then ``on_completed``."""
+    outcomes.append(out)
+    progress.finish(out.run_id, out.wall_time, out.status == "completed")
+    done = sum(o.status != "skipped" for o in outcomes)
+    msg = f"  [{done}/{n_todo}] {out.run_id}: {out.status} ({out.wall_time:.0f} s)"
+    log(msg + (f": {out.error}" if out.error else ""))
+    if on_completed is not None and out.status == "completed":
+        try:
+            on_completed(out)
+        except Exception as exc:  # noqa: BLE001 - a finished run must not stop the rest
+            log(f"  {out.run_id}: after-run step failed: {type(exc).__name__}: {exc}")
+
+
+def _stop(client: Any, stop: Any, pending: dict[Any, RunSpec], root: Path, digest: str,
+          outcomes: list[RunOutcome]) -> None:  # fmt: skip
+    """Stop the runs still going: set the stop event (each task sends SIGTERM to its run,
+    which writes 'interrupted' and exits), wait for their tasks, cancel the queued ones. A
+    run that completed meanwhile is kept; the others stay in runs/.partial, redone later."""
+    try:
+        stop.set()
+        queued = [f for f in pending if f.status == "pending"
+                  and _run_progress(root, run_folder_name(pending[f], digest)) is None]
+        client.cancel(queued)  # not started yet (a started one has a run.json)
+        t_end = time.monotonic() + STOP_GRACE_SECONDS + 30.0
+        while any(not f.done() for f in pending) and time.monotonic() < t_end:
+            time.sleep(POLL_SECONDS)
+        client.cancel(list(pending))
+    except Exception:  # noqa: BLE001, S110 - the cluster is going away: the runs die with it
+        pass
+    for run in pending.values():  # keep a run that completed while the others stopped
+        info_path = root / "runs" / ".partial" / run_folder_name(run, digest) / "run.json"
+        try:
+            info = json.loads(info_path.read_text())
+        except (OSError, ValueError):
+            continue
+        if info.get("status") == "completed":
+            result = {"exit_code": None, "wall_time_s": float(info.get("wall_time_s", 0.0))}
+            outcomes.append(_finish(run, root, digest, result))
