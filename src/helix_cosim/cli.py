@@ -147,12 +147,14 @@ def build_parser() -> argparse.ArgumentParser:
     from helix_cosim.describe import register as register_describe
     from helix_cosim.study.cli import register as register_study
     from helix_cosim.study.convergence_cli import register as register_convergence
+    from helix_cosim.study.sweep_cli import register as register_sweep
     from helix_cosim.tuning.cli import register as register_tuning
 
     register_describe(sub)
     register_tuning(sub)
     register_study(sub)
     register_convergence(sub)
+    register_sweep(sub)
     return parser
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,6 +61,36 @@ DYNAMIC_STRATEGIES = ("dic", "helix_ccw", "helix_cw", "helix_closed_loop")
 DYNAMIC_CASES = tuple(
     c for c, (strategy, _) in CONTROL_CASES.items() if strategy in DYNAMIC_STRATEGIES
 )
+
+#: the sweep's strategies (``helix-cosim sweep --strategies``) -> controller strategy
+SWEEP_STRATEGIES = {"ccw": "helix_ccw", "cw": "helix_cw", "dic": "dic"}
+#: allowed sweep amplitudes (0, max] [deg]: at 10 deg and St 0.5 the helix's blade pitch
+#: (f_r + f_e, about 0.16 Hz at 9 m/s) moves at about 10 deg/s, the DTU 10 MW
+#: actuator's rate limit
+SWEEP_MAX_AMPLITUDE_DEG = 10.0
+_SWEEP_CASE = re.compile(r"(ccw|cw|dic)(\d+(?:\.\d+)?)")
+
+
+def sweep_case_name(strategy: str, amplitude_deg: float) -> str:
+    """The case name of a sweep point, e.g. ``ccw3`` or ``dic2.5``: a case of
+    :data:`CONTROL_CASES` where one has that strategy and amplitude (``ccw4``), so a sweep
+    point and the study's run of that case are one run."""
+    if strategy not in SWEEP_STRATEGIES:
+        raise ValueError(f"strategy {strategy!r}: allowed {', '.join(SWEEP_STRATEGIES)}")
+    return f"{strategy}{float(amplitude_deg):g}"
+
+
+def control_case(name: str) -> tuple[str, dict[str, float]]:
+    """Controller strategy and parameters of a case: one of :data:`CONTROL_CASES`, or a sweep
+    case ``<ccw|cw|dic><amplitude in deg>`` (:func:`sweep_case_name`)."""
+    if name in CONTROL_CASES:
+        return CONTROL_CASES[name]
+    m = _SWEEP_CASE.fullmatch(name)
+    if m is None:
+        raise ValueError(f"case {name!r}: allowed {', '.join(CASE_NAMES)} or a sweep case "
+                         f"<{'|'.join(SWEEP_STRATEGIES)}><amplitude deg>")  # fmt: skip
+    return SWEEP_STRATEGIES[m.group(1)], {"amplitude_deg": float(m.group(2))}
+
 
 #: grids by resolution name: cells and spacing [m]. "default" is the flow unit's default
 #: (20 m = D/8.9, 3.2 x 1.2 x 0.8 km, docs/flow.md); "medium" 30 m = D/5.9 on about the same
@@ -271,7 +302,7 @@ class RunSpec:
     def run_id(self) -> str:
         """Folder name, e.g. ``caseII_1T_s1_dic2.5`` or ``caseII_1T_s1_dic4_St0.35``."""
         st = ""
-        strategy = CONTROL_CASES[self.case][0]
+        strategy = control_case(self.case)[0]
         if strategy in DYNAMIC_STRATEGIES and not math.isclose(self.strouhal, BASELINE_STROUHAL):
             st = f"_St{self.strouhal:g}"
         return f"{self.flow_set}_{self.layout}_s{self.seed}_{self.case}{st}"
@@ -316,7 +347,7 @@ class RunSpec:
         s = self.settings
         grid = dict(RESOLUTIONS[s.resolution])
         ly = domain_width(grid)
-        strategy, params = CONTROL_CASES[self.case]
+        strategy, params = control_case(self.case)
         ctrl = dict(params)
         if strategy in DYNAMIC_STRATEGIES:
             ctrl.update(
