@@ -4,6 +4,7 @@ report from the records."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -88,6 +89,7 @@ def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
 
 def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:
     root, _ = study
+    pids = set()  # the Dask workers that started the runs' processes
     for run in _runs():
         folder = _folder(root, run)
         for name in (
@@ -101,8 +103,10 @@ def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> Non
             assert (folder / name).is_file(), name
         case = json.loads((folder / CASE_FILE).read_text())
         assert case["identity"]["case"] == run.case
+        pids.add(case["worker"]["worker_pid"])
         assert json.loads((folder / "run.json").read_text())["status"] == "completed"
     assert not any((root / "runs" / ".partial").iterdir())
+    assert len(pids) == 2 and os.getpid() not in pids  # two local workers, not this process
     # the runs used a frozen copy of the FMUs, which carries the flow FMU's package
     frozen = [p for p in root.iterdir() if p.name.startswith("fmus_")]
     assert len(frozen) == 1 and any(frozen[0].glob("*.fmu"))

@@ -47,12 +47,14 @@ def open_client(
     single-threaded worker processes (closed, its workers and their runs ended, on exit)."""
     from distributed import Client, LocalCluster
 
+    from helix_cosim.study import cluster as this  # CONNECT_TIMEOUT_S as set now (tests)
+
     if scheduler is not None:
         problem = scheduler_address_problem(scheduler)
         if problem is not None:
             raise ValueError(problem)
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            client = Client(scheduler, timeout=this.CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:
             why = f"{type(exc).__name__}: {exc}".splitlines()[0]
             raise ValueError(f"--scheduler {scheduler}: no dask scheduler answers there "

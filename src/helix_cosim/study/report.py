@@ -627,7 +627,12 @@ def analyze_study(records: Path, docs_dir: Path, note: str = "") -> Path:
         + ("" if tuple(settings.layouts) == ("1T", "2T")
            else f" --layouts {' '.join(settings.layouts)}")
         + "` (or `python orchestrator/study.py ...`); "
-        "`--no-run` rewrites tables, figures and this page from the records.",
+        "`--no-run` rewrites tables, figures and this page from the records. The runs "
+        "execute on Dask: a local cluster of one single-threaded worker per core "
+        "(`--workers N`), or an existing cluster with `--scheduler tcp://HOST:PORT` whose "
+        "workers see the study folder at the same path (README, \"The helix study\"). A grid "
+        "of strategy x pitch amplitude x Strouhal number with its farm-power map: "
+        "`helix-cosim sweep`.",
         "",
         DEFINITIONS,
         "## Single turbine (Case II), relative to greedy",
