@@ -169,3 +169,15 @@ def test_the_sweep_table_is_written_as_csv_and_markdown(rows: list[dict], tmp_pa
     md = md_path.read_text()
     assert "| strategy | A [deg] | St | farm power gain [%] | T1 power loss [%] |" in md
     assert "| ccw | 2 | 0.25 |" in md and " ± " in md
+
+
+@pytest.mark.parametrize("command", ["study", "convergence"])
+def test_the_study_and_the_ladder_refuse_a_bad_scheduler(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = [command, "-o", str(tmp_path / "out"), "--fmu-dir", str(REPO / "fmus"),
+            "--records", str(tmp_path / "records"), "--scheduler", "tcp//host:1"]  # fmt: skip
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "expected tcp://HOST:PORT" in err, err
+    assert not (tmp_path / "out").exists()

@@ -39,7 +39,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--case1-spin-up", type=float, default=240.0, help="Case I spin-up [s]")
     p.add_argument("--case1-periods", type=float, default=2.0,
                    help="Case I excitation periods after the spin-up")
-    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes, i.e. parallel runs (default: cores)")
+    p.add_argument("--scheduler", default=None,
+                   help="run on the existing dask cluster of this scheduler (tcp://HOST:PORT); "
+                   "its workers must see --output-dir at the same path")  # fmt: skip
     p.add_argument("--fmu-dir", type=Path, default=Path("fmus"), help="built FMUs")
     p.add_argument("-o", "--output-dir", type=Path, default=Path("results/convergence"),
                    help="run folders (large; not committed)")
@@ -74,6 +78,7 @@ def cmd_convergence(args: argparse.Namespace) -> int:
 
 
 def _convergence(args: argparse.Namespace) -> int:
+    from helix_cosim.study.cluster import scheduler_address_problem
     from helix_cosim.study.runner import run_study
 
     def log(msg: str) -> None:
@@ -84,6 +89,8 @@ def _convergence(args: argparse.Namespace) -> int:
                            args.case1_spin_up, args.case1_periods)  # fmt: skip
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.scheduler is not None and scheduler_address_problem(args.scheduler):
+            raise ValueError(scheduler_address_problem(args.scheduler))
         if not args.no_run and not (args.fmu_dir / "HelixFlow1T.fmu").is_file():
             raise ValueError(f"--fmu-dir {args.fmu_dir}: no HelixFlow1T.fmu (run make fmus)")
     except ValueError as exc:
@@ -106,7 +113,8 @@ def _convergence(args: argparse.Namespace) -> int:
                 if not level_runs:
                     continue
                 outcomes = run_study(level_runs, results_root(args.output_dir, level),
-                                     args.fmu_dir, workers=args.workers, log=log)  # fmt: skip
+                                     args.fmu_dir, workers=args.workers,
+                                     scheduler=args.scheduler, log=log)  # fmt: skip
                 failed += sum(o.status == "failed" for o in outcomes)
                 collect(args.output_dir, args.records, (level,), log)
                 write_outputs(args.records, args.docs_dir)

@@ -260,15 +260,18 @@ class RunOutcome:
 
 
 def _run_progress(root: Path, folder: str) -> RunProgress | None:
-    """How far a run is, from the run.json its process refreshes (None: not started yet, the
-    task is still queued or its process is loading the FMUs)."""
-    try:
-        info = json.loads((root / "runs" / ".partial" / folder / "run.json").read_text())
-        simulated = float(info.get("simulated_time_s", 0.0))
-        elapsed = float(info.get("wall_time_s", 0.0))
-    except (OSError, ValueError, TypeError):  # not written yet, or being replaced
+    """How far a run is, from the run.json its process refreshes (None: its task has not
+    started, i.e. made the run's partial folder, which the study cleared before submitting;
+    0 s while its process loads the FMUs)."""
+    partial = root / "runs" / ".partial" / folder
+    if not partial.is_dir():
         return None
-    return RunProgress(elapsed, simulated)
+    try:
+        info = json.loads((partial / "run.json").read_text())
+        return RunProgress(float(info.get("wall_time_s", 0.0)),
+                           float(info.get("simulated_time_s", 0.0)))  # fmt: skip
+    except (OSError, ValueError, TypeError):  # not written yet, or being replaced
+        return RunProgress(0.0, 0.0)
 
 
 def _set_aside(folder: Path, failed_root: Path) -> None:
@@ -558,6 +561,9 @@ def _dispatch(
         futures = {}
         for i, r in enumerate(todo):  # the study's order: the dearest runs first
             name = run_folder_name(r, digest)
+            # an interrupted attempt's folder goes now (we hold the lock): a partial folder
+            # then means that the run's task has started
+            shutil.rmtree(root / "runs" / ".partial" / name, ignore_errors=True)
             futures[client.submit(
                 execute_run, str(root), name, r.scenario_dict(frozen), str(code_dir), stop.name,
                 key=f"helix-run-{name}-{uuid.uuid4().hex[:8]}", priority=len(todo) - i,
@@ -617,7 +623,7 @@ def _stop(client: Any, stop: Any, pending: dict[Any, RunSpec], root: Path, diges
         stop.set()
         queued = [f for f in pending if f.status == "pending"
                   and _run_progress(root, run_folder_name(pending[f], digest)) is None]
-        client.cancel(queued)  # not started yet (a started one has a run.json)
+        client.cancel(queued)  # not started yet
         t_end = time.monotonic() + STOP_GRACE_SECONDS + 30.0
         while any(not f.done() for f in pending) and time.monotonic() < t_end:
             time.sleep(POLL_SECONDS)
