@@ -4,6 +4,7 @@ report from the records."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -70,14 +71,15 @@ def test_the_run_processes_leave_no_temporary_folders(study: tuple[Path, list]) 
 
 
 def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
-    """Every progress line has the runs done, the running runs, the simulated time, the rate
-    and an ETA field (a number once a cost is known; the ETA arithmetic itself is tested in
-    test_study_progress.py)."""
+    """Every progress line has the runs done and their rate, the running runs, the simulated
+    time, its rate and an ETA field (a number once a cost is known; the ETA arithmetic itself
+    is tested in test_study_progress.py)."""
     _, messages = study
     lines = [m for m in messages if m.lstrip().startswith("progress:")]
     assert lines, messages
     pattern = re.compile(
-        r"progress: [0-2]/2 runs done, running caseII_1T_s1_\S+ \d+ %.*; "
+        r"progress: [0-2]/2 runs done \([\d.]+ runs/h\), "
+        r"running caseII_1T_s1_\S+ \d+ %.*; "
         r"\d+/12 s simulated, [\d.]+ simulated s per wall s; "
         r"ETA (unknown|\d+ min \(\d\d:\d\d\))$"
     )
@@ -87,6 +89,7 @@ def test_the_study_logs_progress_lines(study: tuple[Path, list]) -> None:
 
 def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> None:
     root, _ = study
+    pids = set()  # the Dask workers that started the runs' processes
     for run in _runs():
         folder = _folder(root, run)
         for name in (
@@ -100,8 +103,10 @@ def test_each_run_folder_is_complete_on_its_own(study: tuple[Path, list]) -> Non
             assert (folder / name).is_file(), name
         case = json.loads((folder / CASE_FILE).read_text())
         assert case["identity"]["case"] == run.case
+        pids.add(case["worker"]["worker_pid"])
         assert json.loads((folder / "run.json").read_text())["status"] == "completed"
     assert not any((root / "runs" / ".partial").iterdir())
+    assert len(pids) == 2 and os.getpid() not in pids  # two local workers, not this process
     # the runs used a frozen copy of the FMUs, which carries the flow FMU's package
     frozen = [p for p in root.iterdir() if p.name.startswith("fmus_")]
     assert len(frozen) == 1 and any(frozen[0].glob("*.fmu"))
