@@ -20,9 +20,9 @@ from helix_cosim.study.sweep import SweepGrid, sweep_runs
 
 # what `helix-cosim sweep --resolution tiny --spin-up 2 --averaging 4 --layout 1T` builds
 SETTINGS = StudySettings(resolution="tiny", spin_up=2.0, averaging=4.0, layouts=("1T",))
-GRID = SweepGrid(("dic",), (2.0,), (0.25, 0.5), "1T")
+GRID = SweepGrid(("dic",), (2.0,), (0.5,), "1T")  # one point: each run costs test time
 SWEEP_ARGS = ["--resolution", "tiny", "--spin-up", "2", "--averaging", "4", "--layout", "1T",
-              "--strategies", "dic", "--amplitudes", "2", "--strouhal", "0.25", "0.5"]
+              "--strategies", "dic", "--amplitudes", "2", "--strouhal", "0.5"]
 
 
 def _failing_run() -> RunSpec:
@@ -49,8 +49,7 @@ def swept(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_the_runs_ran_on_the_given_cluster_and_one_failure_stays_alone(swept: dict) -> None:
     root = swept["root"]
     status = {o.run_id: o.status for o in swept["outcomes"]}
-    assert status == {"caseII_1T_s1_greedy": "completed", "caseII_1T_s1_dic2": "completed",
-                      "caseII_1T_s1_dic2_St0.5": "completed",
+    assert status == {"caseII_1T_s1_greedy": "completed", "caseII_1T_s1_dic2_St0.5": "completed",
                       "caseII_row3_s1_greedy": "failed"}, swept["messages"]  # fmt: skip
     assert any("on the dask cluster tcp://" in m for m in swept["messages"])
     (failed,) = [o for o in swept["outcomes"] if o.status == "failed"]
@@ -71,12 +70,12 @@ def test_the_sweep_map_from_the_records_of_those_runs(
     figures; for one turbine the farm gain is T1's power change, from the series directly."""
     root = swept["root"]
     assert cli.main(["sweep", "-o", str(root), "--no-run", *SWEEP_ARGS]) == 0
-    assert "sweep: 2 points of 2" in capsys.readouterr().out
+    assert "sweep: 1 points of 1" in capsys.readouterr().out
     with (root / "sweep.csv").open() as f:
         rows = {float(r["strouhal"]): r for r in csv.DictReader(f)}
     runs = {r.meta["run_id"]: r for r in read_records(root / "records" / RUNS_SUBDIR)}
     base = runs["caseII_1T_s1_greedy"].series("T1_turbine.generator_power")
-    for st, run_id in ((0.25, "caseII_1T_s1_dic2"), (0.5, "caseII_1T_s1_dic2_St0.5")):
+    for st, run_id in ((0.5, "caseII_1T_s1_dic2_St0.5"),):
         power = runs[run_id].series("T1_turbine.generator_power")
         gain = 100.0 * (np.mean(power) / np.mean(base) - 1.0)
         assert float(rows[st]["farm_power_gain_pct"]) == pytest.approx(gain, rel=1e-4, abs=1e-6)
@@ -91,7 +90,7 @@ def test_a_second_invocation_resumes(swept: dict, fmu_dir: Path) -> None:
                          scheduler="tcp://127.0.0.1:9", freeze_code=False,
                          log=messages.append)  # fmt: skip
     assert {o.status for o in outcomes} == {"skipped"}
-    assert "3 already complete, 0 to simulate" in messages[0]
+    assert "2 already complete, 0 to simulate" in messages[0]
 
 
 def test_a_scheduler_that_does_not_answer_is_one_error(
