@@ -209,7 +209,7 @@ def test_baseline_mode_has_no_excitation_and_a_bad_mode_is_refused(fmu_dir: Path
     _, base = _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 0}, n=200)
     assert np.abs(base).max() < 1e-6
     with pytest.raises(Exception):  # noqa: B017 - fmpy raises a plain exception on failure
-        _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 3}, n=10)
+        _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 5}, n=10)
 
 
 def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:
@@ -285,3 +285,90 @@ def test_the_fmu_records_the_rosco_version_and_tuning_inputs(fmu_dir: Path,
         tuning_inputs()["turbine_params"]["TSR_operational"]
     header = _discon_text(fmu_dir).splitlines()[0]
     assert f"ROSCO toolbox {record['rosco_version']}" in header
+
+
+CL_STOP, CL_WINDOW = 140.0, 80.0  # s: run, fit over the last ~one helix period (79 s)
+
+
+@pytest.mark.parametrize(("mode", "sigma"), [(3, 1), (4, -1)])
+def test_closed_loop_awc_tracks_the_moment_reference(fmu_dir: Path, rosco_files: Path,
+                                                     tmp_path: Path, mode: int,
+                                                     sigma: int) -> None:
+    """ROSCO's closed-loop PR AWC (modes 3 CCW, 4 CW; gains from the build's BEM moment
+    sensitivity) in a BEM scenario at 9 m/s with shear 0.1, base step 0.2 s: over the last 80 s
+    of 140 s the MBC tilt/yaw root moments (ROSCO's own Coleman transform = our
+    ``mbc_forward``), fitted at f_e, have the reference amplitude (default 4.33e6 N m) to 5 %
+    and its phase (tilt 180 deg, yaw 180 + sigma 90 deg) to 5 deg (found: 0.1 ... 1.0 %,
+    0.1 ... 0.8 deg; the loop's envelope time constant is 20 s); the blade pitch stays inside
+    ROSCO's pitch limits and the tilt/yaw pitch is that of a helix (1 ... 5 deg)."""
+    from helix_cosim.control.helix_closed_loop import DEFAULT_MOMENT_AMPLITUDE
+    from helix_cosim.control.mbc import mbc_forward
+    from helix_cosim.rosco.infile import read_entries
+
+    raw = bem_scenario(fmu_dir, "rosco", stop_time=CL_STOP, base_step=0.2,
+                       name=f"rosco_cl{mode}", controller_parameters={"mode": mode},
+                       turbine_parameters={"initial_rotor_speed": 0.807,
+                                           "initial_pitch": 0.0})
+    raw["wind"]["shear_exponent"] = 0.1
+    result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
+    assert result.status == "completed"
+    ds = open_timeseries(result.folder)
+    t = ds["time"].values
+    keep = t >= t[-1] - CL_WINDOW
+    moments = np.column_stack([ds[f"T1_turbine.root_moment_oop_{b}"].values for b in (1, 2, 3)])
+    _, tilt, yaw = mbc_forward(moments, ds["T1_turbine.azimuth"].values)
+    w = 2 * math.pi * F_E
+    basis = np.column_stack([np.sin(w * t[keep]), np.cos(w * t[keep]), np.ones(keep.sum())])
+    for name, x, phase in (("tilt", tilt, 180.0), ("yaw", yaw, 180.0 + sigma * 90.0)):
+        (s, c, _), *_ = np.linalg.lstsq(basis, x[keep], rcond=None)
+        assert np.hypot(s, c) == pytest.approx(DEFAULT_MOMENT_AMPLITUDE, rel=0.05), name
+        error = (math.degrees(math.atan2(c, s)) - phase + 180.0) % 360.0 - 180.0
+        assert abs(error) < 5.0, (name, error)
+    limits = read_entries((rosco_files / "DISCON.IN").read_text())
+    low, high = float(limits["PC_MinPit"]), float(limits["PC_MaxPit"])
+    pitch = np.column_stack([ds[f"T1_controller.pitch_command_{b}"].values for b in (1, 2, 3)])
+    assert np.all((pitch >= low - 1e-6) & (pitch <= high + 1e-6))
+    for name in ("pitch_tilt", "pitch_yaw"):
+        peak = math.degrees(np.abs(ds[f"T1_controller.{name}"].values[keep]).max())
+        assert 1.0 < peak < 5.0, (name, peak)
+
+
+def test_closed_loop_entries_and_gains() -> None:
+    """The DISCON.IN entries of modes 3 / 4 and the PR gains of ``awc_gains``."""
+    from helix_cosim.rosco.awc import awc_entries, closed_loop_entries
+    from helix_cosim.rosco.awc_gains import pr_gains, scaled_sensitivity
+
+    ccw = closed_loop_entries(3, 4e6, math.pi, F_E, 1e-9, 2e-9)
+    assert ccw["AWC_Mode"] == 4 and ccw["AWC_NumModes"] == 2
+    assert ccw["AWC_clockangle"] == [pytest.approx(0.0), pytest.approx(90.0)]
+    assert ccw["AWC_amp"] == [4e6, 4e6] and ccw["AWC_CntrGains"] == [1e-9, 2e-9]
+    cw = closed_loop_entries(4, 4e6, math.pi / 2, F_E, 1e-9, 2e-9)
+    assert cw["AWC_clockangle"] == [pytest.approx(270.0), pytest.approx(180.0)]
+    kp, kr = pr_gains(-5e7, 0.2, 20.0)
+    assert kp == pytest.approx(0.2 / 5e7) and kr == pytest.approx(2 * 1.2 / 20.0 / 5e7)
+    assert scaled_sensitivity(-5e7, 9.0, 10.0) == pytest.approx(-5e7 * (10 / 9) ** 2)
+    with pytest.raises(ValueError, match="closed-loop"):
+        awc_entries(3, 0.1, F_E, 0.0)
+    with pytest.raises(ValueError, match="awc_time_constant"):
+        pr_gains(-5e7, 0.2, 0.0)
+    with pytest.raises(ValueError, match="moment_amplitude"):
+        closed_loop_entries(4, -1.0, math.pi, F_E, 1e-9, 2e-9)
+
+
+def test_the_build_records_the_bem_moment_sensitivity(rosco_files: Path, props) -> None:
+    """The build's dM/dtheta is that of our BEM rotor at ROSCO's region-2 point: the rotor
+    speed is the BEM steady state under ROSCO's VS_Rgn2K (TSR about 8, 0.807 rad/s), and the
+    sensitivity equals an independent finite difference of the BEM loads (+-1 deg of pure
+    tilt pitch, one azimuth) to 2 %."""
+    from helix_cosim.control.mbc import mbc_forward, mbc_inverse
+    from helix_cosim.fmi.helix_controller_rosco import provenance
+    from helix_cosim.turbine.bem import BEMRotor
+
+    record = provenance(rosco_files.parent)["awc_moment_sensitivity"]
+    assert record["rotor_speed"] == pytest.approx(0.807, rel=5e-3)
+    rotor, h, psi = BEMRotor(props), math.radians(1.0), 0.3
+    loads = [rotor.loads(U, record["rotor_speed"], mbc_inverse(0.0, s * h, 0.0, psi),
+                         azimuth=psi).root_moment for s in (1.0, -1.0)]
+    _, k_tilt, _ = mbc_forward((loads[0] - loads[1]) / (2 * h), psi)
+    assert record["mean"] < 0.0  # pitch to feather lowers the moment
+    assert record["mean"] == pytest.approx(k_tilt, rel=0.02)

@@ -229,9 +229,14 @@ def rosco_resources(staging: Path) -> Path:
     """Write the ROSCO files of the controller FMU into ``staging/rosco_controller``: the
     DISCON.IN and Cp surface tuned by ROSCO's toolbox from our data
     (``helix_cosim.rosco.tuning``), ``lib/libdiscon.so`` and its run-time libraries
-    (``lib/deps``, from the wheel's ``rosco.libs``), and ``provenance.json``."""
+    (``lib/deps``, from the wheel's ``rosco.libs``), and ``provenance.json`` (with the moment
+    sensitivity of the closed-loop AWC gains, ``helix_cosim.rosco.awc_gains``)."""
+    from helix_cosim.control.strategies import DEFAULT_REFERENCE_WIND_SPEED
     from helix_cosim.fmi.helix_controller_rosco import RESOURCE_FOLDER
+    from helix_cosim.rosco.awc_gains import moment_sensitivity
+    from helix_cosim.rosco.infile import read_entries
     from helix_cosim.rosco.tuning import tuning_inputs, write_discon
+    from helix_cosim.turbine.properties import load_turbine
 
     why = rosco_missing()
     if why:
@@ -245,12 +250,19 @@ def rosco_resources(staging: Path) -> Path:
     deps = sorted(wheel_libs.glob("*.so*")) if wheel_libs.is_dir() else []
     for dep in deps:
         shutil.copy2(dep, folder / "lib" / "deps" / dep.name)
+    # ROSCO's region-2 gain (HSS) on the LSS: our BEM rotor's steady point under ROSCO
+    k_lss = float(read_entries(files.discon.read_text())["VS_Rgn2K"]) \
+        * load_turbine().gearbox_ratio ** 3
+    sensitivity = moment_sensitivity(k_lss, DEFAULT_REFERENCE_WIND_SPEED)
     (folder / "provenance.json").write_text(json.dumps({
         "rosco_version": files.rosco_version,
         "library": "rosco/lib/libdiscon.so of the rosco wheel",
         "dependencies": [d.name for d in deps],
         "discon": files.discon.name, "performance": files.performance.name,
         "tuning_inputs": tuning_inputs(),
+        "awc_moment_sensitivity": sensitivity.as_dict() | {
+            "method": "helix_cosim.rosco.awc_gains.moment_sensitivity: our BEM rotor, "
+                      "steady point under VS_Rgn2K, dM/dtheta in N m/rad"},
     }, indent=1, default=float))
     return folder
 

@@ -7,8 +7,10 @@ demands (``helix_cosim.rosco.discon``). The FMU's resources hold, from the build
 ``rosco_controller/lib/libdiscon.so`` and its run-time libraries (copied from the ``rosco``
 wheel), and ``rosco_controller/provenance.json`` (ROSCO version). At initialisation the
 instance writes its own DISCON.IN (the build's, with the AWC entries of ``mode``,
-``helix_cosim.rosco.awc``) and loads its own copy of the library into a temporary folder:
-ROSCO's state is global per loaded library. See docs/control.md, "ROSCO controller FMU".
+``helix_cosim.rosco.awc``; closed-loop modes 3 / 4 with PR gains from the build's moment
+sensitivity, ``helix_cosim.rosco.awc_gains``) and loads its own copy of the library into a
+temporary folder: ROSCO's state is global per loaded library. See docs/control.md, "ROSCO
+controller FMU".
 """
 
 from helix_cosim.fmi.requirements import require
@@ -23,6 +25,10 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, ClassVar  # noqa: E402
 
+from helix_cosim.control.helix_closed_loop import (  # noqa: E402
+    DEFAULT_MOMENT_AMPLITUDE,
+    DEFAULT_MOMENT_PHASE,
+)
 from helix_cosim.control.mbc import mbc_forward  # noqa: E402
 from helix_cosim.control.strategies import (  # noqa: E402
     DEFAULT_REFERENCE_WIND_SPEED,
@@ -32,7 +38,13 @@ from helix_cosim.control.strategies import (  # noqa: E402
 )
 from helix_cosim.fmi.base import VariableSpec  # noqa: E402
 from helix_cosim.fmi.controller_base import ContractControllerFmu  # noqa: E402
-from helix_cosim.rosco.awc import awc_entries, mode_name  # noqa: E402
+from helix_cosim.rosco.awc import (  # noqa: E402
+    CLOSED_LOOP_MODES,
+    awc_entries,
+    closed_loop_entries,
+    mode_name,
+)
+from helix_cosim.rosco.awc_gains import pr_gains, scaled_sensitivity  # noqa: E402
 from helix_cosim.rosco.discon import (  # noqa: E402
     DisconLibrary,
     Measurements,
@@ -43,11 +55,16 @@ from helix_cosim.rosco.infile import replace_entries  # noqa: E402
 
 #: folder of the ROSCO files inside the FMU's resources
 RESOURCE_FOLDER = "rosco_controller"
+#: closed-loop AWC: normalised proportional gain [-] and envelope time constant [s]
+#: (helix_cosim.rosco.awc_gains); kp_n 0.2 as in the trial (docs/control.md), T = 20 s
+DEFAULT_AWC_KP = 0.2
+DEFAULT_AWC_TIME_CONSTANT = 20.0
 
 ROSCO_PARAMETERS: tuple[VariableSpec, ...] = (
     VariableSpec("mode", "parameter", "1", "0 = baseline (greedy region 2, PI above rated), "
-                 "1 = helix CCW, 2 = helix CW (ROSCO AWC_Mode 1), -1 = AWC entries as in the "
-                 "DISCON.IN", 0.0),
+                 "1 = helix CCW, 2 = helix CW (open loop, ROSCO AWC_Mode 1), 3 = helix CCW, "
+                 "4 = helix CW (closed loop on the tilt/yaw moments, ROSCO AWC_Mode 4 PR), "
+                 "-1 = AWC entries as in the DISCON.IN", 0.0),
     VariableSpec("amplitude", "parameter", "rad", "helix blade pitch amplitude (AWC_amp)",
                  math.radians(2.5)),
     VariableSpec("strouhal", "parameter", "1", "Strouhal number St = f_e D / U",
@@ -58,6 +75,16 @@ ROSCO_PARAMETERS: tuple[VariableSpec, ...] = (
                  DEFAULT_ROTOR_DIAMETER),
     VariableSpec("excitation_phase", "parameter", "rad", "helix phase c (AWC_clockangle): "
                  "-pi/2 (CCW) or pi/2 (CW) gives our helix strategies' phase", 0.0),
+    VariableSpec("moment_amplitude", "parameter", "N.m", "modes 3 / 4: reference amplitude "
+                 "of the MBC tilt/yaw root moments (AWC_amp)", DEFAULT_MOMENT_AMPLITUDE),
+    VariableSpec("moment_phase", "parameter", "rad", "modes 3 / 4: reference phase, tilt = "
+                 "A sin(w_e t + phase), yaw 90 deg ahead (CCW) or behind (CW)",
+                 DEFAULT_MOMENT_PHASE),
+    VariableSpec("awc_kp", "parameter", "1", "modes 3 / 4: PR proportional gain x |dM/dtheta|",
+                 DEFAULT_AWC_KP),
+    VariableSpec("awc_time_constant", "parameter", "s", "modes 3 / 4: envelope time constant "
+                 "T of the PR loop, Kr = 2 (1 + awc_kp) / (T |dM/dtheta|)",
+                 DEFAULT_AWC_TIME_CONSTANT),
     VariableSpec("generator_efficiency", "parameter", "1",
                  "efficiency of the electrical power signal sent to ROSCO (avrSWAP 15)", 0.94),
     VariableSpec("discon_file", "parameter", "", "DISCON.IN to use instead of the FMU's "
@@ -89,7 +116,8 @@ class _RoscoInstance:
 
 
 class HelixControllerRosco(ContractControllerFmu):
-    """NREL ROSCO (libdiscon) as a helix-cosim controller: baseline or open-loop helix."""
+    """NREL ROSCO (libdiscon) as a helix-cosim controller: baseline, open- or closed-loop
+    helix."""
 
     fmu_description = ("helix-cosim controller: NREL ROSCO (libdiscon, DISCON.IN tuned for the "
                        "DTU 10 MW by ROSCO's toolbox), baseline or helix (AWC)")
@@ -119,9 +147,15 @@ class HelixControllerRosco(ContractControllerFmu):
         frequency = excitation_frequency(self.value("strouhal"),
                                          self.value("reference_wind_speed"),
                                          self.value("rotor_diameter"))
-        entries = awc_entries(mode, self.value("amplitude"), frequency,
-                              self.value("excitation_phase"))
         source, text = self._infile_text()
+        if mode in CLOSED_LOOP_MODES:
+            kp, kr = pr_gains(self._sensitivity(), self.value("awc_kp"),
+                              self.value("awc_time_constant"))
+            entries = closed_loop_entries(mode, self.value("moment_amplitude"),
+                                          self.value("moment_phase"), frequency, kp, kr)
+        else:
+            entries = awc_entries(mode, self.value("amplitude"), frequency,
+                                  self.value("excitation_phase"))
         folder = Path(tempfile.mkdtemp(prefix="helix_rosco_in_"))
         # the instance's file sits next to copies of the files it names (relative paths)
         for other in source.parent.iterdir():
@@ -135,6 +169,12 @@ class HelixControllerRosco(ContractControllerFmu):
         self._model = _RoscoInstance(controller, folder)
         self._source = source
         self._call(0, 0.0, 0.0)
+
+    def _sensitivity(self) -> float:
+        """dM/dtheta [N m/rad] at ``reference_wind_speed`` from the build's record."""
+        record = provenance(self._resources.parent)["awc_moment_sensitivity"]
+        return scaled_sensitivity(record["mean"], record["wind_speed"],
+                                  self.value("reference_wind_speed"))
 
     def _step(self, t: float, h: float) -> None:
         # ROSCO's time is that of the measurements (t); its commands hold over [t, t + h)
