@@ -372,3 +372,32 @@ def test_the_build_records_the_bem_moment_sensitivity(rosco_files: Path, props) 
     _, k_tilt, _ = mbc_forward((loads[0] - loads[1]) / (2 * h), psi)
     assert record["mean"] < 0.0  # pitch to feather lowers the moment
     assert record["mean"] == pytest.approx(k_tilt, rel=0.02)
+
+
+def test_closed_loop_awc_converges_with_the_designed_time_constant(fmu_dir: Path,
+                                                                   tmp_path: Path) -> None:
+    """The PR gains' derivation (``awc_gains``: |k| from our BEM, Kr = 2 (1 + kp_n) / (T |k|))
+    predicts the tracking error's envelope time constant T; a wrong moment sensitivity by a
+    factor g would give about T / g. Mode 4 with T = 40 s, uniform 9 m/s (no static moment):
+    the envelope |e_tilt + j e_yaw| of the error to the reference decays, fitted as an
+    exponential over 10 ... 50 s, with T to 25 % (found: 43 s)."""
+    from helix_cosim.control.helix_closed_loop import DEFAULT_MOMENT_AMPLITUDE
+    from helix_cosim.control.mbc import mbc_forward
+
+    time_constant = 40.0
+    raw = bem_scenario(fmu_dir, "rosco", stop_time=50.0, base_step=0.2, name="rosco_cl_tau",
+                       controller_parameters={"mode": 4, "awc_time_constant": time_constant},
+                       turbine_parameters={"initial_rotor_speed": 0.807,
+                                           "initial_pitch": 0.0})
+    result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
+    assert result.status == "completed"
+    ds = open_timeseries(result.folder)
+    t = ds["time"].values
+    moments = np.column_stack([ds[f"T1_turbine.root_moment_oop_{b}"].values for b in (1, 2, 3)])
+    _, tilt, yaw = mbc_forward(moments, ds["T1_turbine.azimuth"].values)
+    x = 2 * math.pi * F_E * t + math.pi  # reference tilt phase; CW: yaw 90 deg behind
+    envelope = np.hypot(tilt - DEFAULT_MOMENT_AMPLITUDE * np.sin(x),
+                        yaw - DEFAULT_MOMENT_AMPLITUDE * np.sin(x - math.pi / 2))
+    keep = t >= 10.0
+    slope = np.polyfit(t[keep], np.log(envelope[keep]), 1)[0]
+    assert -1.0 / slope == pytest.approx(time_constant, rel=0.25)

@@ -56,7 +56,7 @@ CONTROLLER_CHOICES: dict[str, Any] = {
     "SU_Mode": 0,
     "PA_Mode": 0,  # the turbine FMU has the pitch actuator
     "F_NotchType": 0,
-    "AWC_Mode": 0,  # set per instance (helix_cosim.rosco.discon.awc_entries)
+    "AWC_Mode": 0,  # set per instance (helix_cosim.rosco.awc)
 }
 #: the torque-rate limit is not in our data: ROSCO's schema suggests about VS_RtTq / 4 per s
 TORQUE_RATE_FRACTION = 0.25  # 1/s
