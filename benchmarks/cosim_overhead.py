@@ -23,19 +23,18 @@ import numpy as np
 from helix_cosim.control.controller import ControllerConfig, Measurements, WindTurbineController
 from helix_cosim.control.strategies import make_strategy
 from helix_cosim.cosim.runner import run_scenario
-from helix_cosim.cosim.scenario import reference_initial_state, scenario_from_dict
+from helix_cosim.cosim.scenario import scenario_from_dict
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
-from helix_cosim.turbine.properties import load_turbine
+from helix_cosim.turbine.properties import load_turbine, operating_point
 
 PARAMS = {"amplitude": np.radians(4.0), "strouhal": 0.25}
 
 
 def direct(stop_time: float, h: float, wind: float = 9.0) -> float:
     """Wall time of the same physics without FMI [s]."""
-    init = reference_initial_state(wind)
+    rotor_speed, pitch = operating_point(wind)  # the scenario's initial state (turbine FMU)
     turbine = TurbineModel(load_turbine(), TurbineConfig())
-    turbine.initialize(wind_speed=wind, rotor_speed=init["initial_rotor_speed"],
-                       pitch=init["initial_pitch"])
+    turbine.initialize(wind_speed=wind, rotor_speed=rotor_speed, pitch=pitch)
     controller = WindTurbineController(ControllerConfig(), make_strategy("helix_ccw", PARAMS))
     t0 = time.perf_counter()
     for k in range(int(round(stop_time / h))):

@@ -22,10 +22,10 @@ from helix_cosim.cosim.fmu_unit import FmuUnit
 from helix_cosim.cosim.master import Master
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.cosim.runner import run_scenario
-from helix_cosim.cosim.scenario import reference_initial_state, scenario_from_dict
+from helix_cosim.cosim.scenario import scenario_from_dict
 from helix_cosim.cosim.wiring import build_system
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
-from helix_cosim.turbine.properties import load_turbine
+from helix_cosim.turbine.properties import load_turbine, operating_point
 
 T_END = 40.0
 WIND = 9.0
@@ -34,10 +34,9 @@ SAMPLE = np.arange(0.0, T_END + 1e-9, 0.4)  # common comparison instants [s]
 
 
 def monolithic(h: float) -> dict[str, np.ndarray]:
-    init = reference_initial_state(WIND)
+    rotor_speed, pitch = operating_point(WIND)  # the scenario's initial state (turbine FMU)
     turbine = TurbineModel(load_turbine(), TurbineConfig())
-    turbine.initialize(wind_speed=WIND, rotor_speed=init["initial_rotor_speed"],
-                       pitch=init["initial_pitch"], azimuth=0.0)
+    turbine.initialize(wind_speed=WIND, rotor_speed=rotor_speed, pitch=pitch, azimuth=0.0)
     controller = WindTurbineController(ControllerConfig(), make_strategy("dic", PARAMS))
     n = int(round(T_END / h))
     every = int(round(0.4 / h))

@@ -49,7 +49,7 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
       "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 #: parameters the scenario sets away from the FMUs' defaults: (component, name)
-CHANGED = (("T1_turbine", "initial_rotor_speed"), ("T1_controller", "amplitude"))
+CHANGED = (("T1_turbine", "initial_rotor_speed_from_curve"), ("T1_controller", "amplitude"))
 
 
 def _our_run(fmu_dir: Path, out: Path, name: str, stop_time: float, **turbine_keys) -> Path:

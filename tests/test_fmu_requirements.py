@@ -17,7 +17,7 @@ from helix_cosim.fmi.requirements import FMU_NEEDS, IMPORTED_WHEN_USED, PACKAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 #: an adapter module of each kind of FMU
-MODULES = {"controller": "helix_cosim.fmi.helix_controller_helix_ccw",
+MODULES = {"controller": "helix_cosim.fmi.controller_base",  # what the generated scripts import
            "turbine": "helix_cosim.fmi.helix_turbine",
            "flow": "helix_cosim.fmi.helix_flow_2t"}
 

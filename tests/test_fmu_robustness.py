@@ -228,8 +228,8 @@ def test_freed_state_is_refused_not_read(probe: tuple[str, dict]) -> None:
 def test_messages_are_printf_safe() -> None:
     """FMI log messages are printf formats (fmpy's proxy formats them): a '%s' in an
     exception text must not make the master read a missing argument."""
-    from helix_cosim.fmi.helix_controller_greedy import HelixControllerGreedy
+    from helix_cosim.fmi.build import adapter_class, controller_recipe
 
-    fmu = HelixControllerGreedy(instance_name="fmt", resources=None)
+    fmu = adapter_class(controller_recipe("greedy"))(instance_name="fmt", resources=None)
     fmu.log("rated at 100 % of %s")
     assert fmu.log_queue[-1].msg == "rated at 100 %% of %%s"

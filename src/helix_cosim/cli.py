@@ -14,10 +14,11 @@ import sys
 from pathlib import Path
 
 from helix_cosim import __version__
+from helix_cosim.contracts import DEFAULT_FMU_DIR, FMU_DIR_ENV
 
 
 def _default_fmu_dir() -> Path:
-    return Path(os.environ.get("HELIX_COSIM_FMU_DIR", "fmus"))
+    return Path(os.environ.get(FMU_DIR_ENV, DEFAULT_FMU_DIR))
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
@@ -84,12 +85,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from helix_cosim.contracts import ParameterFileError
     from helix_cosim.fmi.build import FmuBuildError, build_all
 
     try:
         build_all(args.output, parameter_files=args.parameters, only=args.only or None,
                   flow_turbines=tuple(args.turbines) if args.turbines else None)
-    except FmuBuildError as exc:
+    except (FmuBuildError, ParameterFileError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0

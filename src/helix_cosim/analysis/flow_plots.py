@@ -20,8 +20,10 @@ import xarray as xr  # noqa: E402
 
 from helix_cosim.analysis.plots import turbine_names  # noqa: E402
 from helix_cosim.cosim.recorder import open_timeseries  # noqa: E402
+from helix_cosim.turbine.data import turbine_scalar  # noqa: E402
 
-ROTOR_RADIUS = 89.15  # m, DTU 10 MW (circle drawn on the cross-sections)
+#: m, DTU 10 MW (circle drawn on the cross-sections): the tip radius of the flow FMU's rotor
+ROTOR_RADIUS = turbine_scalar("tip_radius")
 
 
 def open_snapshots(folder: str | Path) -> xr.Dataset:
@@ -115,7 +117,7 @@ def plot_cross_section(
             late = np.ones(ds.sizes["time"], dtype=bool)
         positions = _turbine_positions(folder)
         y_hub = positions[0][1] if positions else 0.5 * (y[0] + y[-1])
-        z_hub = float(_flow_parameters(folder).get("hub_height", 119.0))
+        z_hub = float(_flow_parameters(folder).get("hub_height", turbine_scalar("hub_height")))
         fields = (
             ("last snapshot", ds[name].isel(time=-1).values),
             (f"mean after {t_start:g} s", ds[name].values[late].mean(axis=0)),

@@ -42,28 +42,33 @@ from helix_cosim.control.mbc import N_BLADES, mbc_forward, mbc_inverse
 from helix_cosim.control.pitch_regulator import CollectivePitchRegulator
 from helix_cosim.control.strategies import PitchStrategy
 from helix_cosim.control.torque import GeneratorTorqueLaw
+from helix_cosim.turbine.data import turbine_scalar
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 
-# DTU 10 MW numbers; source keys in brackets name the files under [sources] of
-# data/dtu10mw/turbine.toml (docs/control.md).
-DTU_GEARBOX_RATIO = 50.0  # [sowfa] GBRatio
-DTU_K_OPT_LSS = 13013100.0  # N m/(rad/s)^2 [hawc2_v9] dtu_we_controller K_opt
-DTU_RATED_POWER = 10.0e6  # W electrical [hawc2_v9]
-DTU_GENERATOR_EFFICIENCY = 0.94  # [hawc2_v9] generator_servo constant 4
-DTU_RATED_GENERATOR_SPEED = 480.0 * RPM  # rad/s, 50 x 9.6 rpm [sowfa_hist]
-DTU_MIN_ROTOR_SPEED = 0.628  # rad/s = 6 rpm [hawc2_v9]
-DTU_MAX_TORQUE_LSS = 15.6e6  # N m [hawc2_v9] max_gen_torque
-DTU_PITCH_KP = 1.06713  # rad/(rad/s) on the LSS speed error [hawc2_v9]
-DTU_PITCH_KI = 0.242445  # rad/rad [hawc2_v9]
-DTU_KK1 = math.radians(11.4)  # rad (11.4 deg) [hawc2_v9]
-DTU_KK2 = 402.9 * math.radians(1.0) ** 2  # rad^2 (402.9 deg^2) [hawc2_v9]
-DTU_TORQUE_KP_LSS = 0.683456e8  # N m/(rad/s) [hawc2_v9] torque_Kp (region 1.5 PI)
-DTU_TORQUE_KI_LSS = 0.153367e8  # N m/rad [hawc2_v9] torque_Ki
-DTU_SPEED_FILTER_FREQUENCY = 0.4  # Hz [hawc2_v9] gen_speed_filter
-DTU_SPEED_FILTER_DAMPING = 0.7  # - [hawc2_v9]
-DTU_MIN_PITCH = math.radians(-5.0)  # rad, actuator range [hawc2_v9] servo_with_limits
-DTU_MAX_PITCH = math.radians(90.0)  # rad
+# DTU 10 MW numbers from the turbine data (data/dtu10mw/turbine.toml, SI; the source keys in
+# brackets name the files under its [sources], docs/control.md).
+DTU_GEARBOX_RATIO = turbine_scalar("gearbox_ratio")  # [sowfa] GBRatio = 50
+DTU_K_OPT_LSS = turbine_scalar("k_opt")  # N m/(rad/s)^2 [hawc2_v9] dtu_we_controller K_opt
+DTU_RATED_POWER = turbine_scalar("rated_power")  # W electrical [hawc2_v9], 10 MW
+DTU_GENERATOR_EFFICIENCY = turbine_scalar("generator_efficiency")  # [hawc2_v9] 0.94
+# rad/s, 50 x 9.6 rpm [sowfa_hist]: not turbine.toml's rated_rotor_speed (1.005 rad/s from
+# hawc2_v9, 0.16 % lower); the torque law's rated point since the first controller version
+DTU_RATED_GENERATOR_SPEED = 480.0 * RPM
+DTU_MIN_ROTOR_SPEED = turbine_scalar("min_rotor_speed")  # rad/s = 6 rpm [hawc2_v9]
+# N m on the LSS [hawc2_v9] max_gen_torque 15.6e6 = the HSS maximum x the gear ratio
+DTU_MAX_TORQUE_LSS = turbine_scalar("max_generator_torque") * DTU_GEARBOX_RATIO
+DTU_PITCH_KP = turbine_scalar("pitch_kp")  # rad/(rad/s) on the LSS speed error [hawc2_v9]
+DTU_PITCH_KI = turbine_scalar("pitch_ki")  # rad/rad [hawc2_v9]
+DTU_KK1 = turbine_scalar("pitch_gain_schedule_kk1")  # rad (11.4 deg) [hawc2_v9]
+DTU_KK2 = turbine_scalar("pitch_gain_schedule_kk2")  # rad^2 (402.9 deg^2) [hawc2_v9]
+DTU_TORQUE_KP_LSS = turbine_scalar("torque_kp")  # N m/(rad/s) [hawc2_v9] region 1.5 PI
+DTU_TORQUE_KI_LSS = turbine_scalar("torque_ki")  # N m/rad [hawc2_v9] torque_Ki
+DTU_SPEED_FILTER_FREQUENCY = turbine_scalar("generator_speed_filter_frequency")  # Hz 0.4
+DTU_SPEED_FILTER_DAMPING = turbine_scalar("generator_speed_filter_damping")  # - 0.7
+# rad, the actuator's range (-5..90 deg) [hawc2_v9] servo_with_limits
+DTU_MIN_PITCH = turbine_scalar("actuator_min_position")
+DTU_MAX_PITCH = turbine_scalar("actuator_max_position")
 
 # MBC moment filter (diagnostics and future closed-loop helix): 2nd-order Butterworth at
 # 0.08 Hz. At f_e = 0.0126 Hz (St 0.25, 9 m/s) its phase lag is 12.9 deg (a 2.8 s delay) and

@@ -62,6 +62,7 @@ from numpy.typing import NDArray
 
 from helix_cosim.control.filters import LowPassSecondOrder
 from helix_cosim.control.mbc import mbc_forward
+from helix_cosim.turbine.data import turbine_scalar
 
 #: dM/dtheta / Omega^2 of the BEM rotor in region 2 [N m s^2/rad^3]: -6.3858e7 N m/rad at
 #: 9 m/s (0.7421 rad/s); the same to 0.01 % from 8 to 11 m/s (tuning.helix_loop)
@@ -151,7 +152,7 @@ class HelixLoopParameters:
 
     moment_amplitude: float = DEFAULT_MOMENT_AMPLITUDE
     moment_phase: float = DEFAULT_MOMENT_PHASE
-    frequency: float = 0.25 * 9.0 / 178.3
+    frequency: float = 0.25 * 9.0 / turbine_scalar("rotor_diameter")  # St U / D, the study's
     direction: float = 1.0
     moment_sensitivity: float = DEFAULT_MOMENT_SENSITIVITY
     kp: float = DEFAULT_KP

@@ -30,11 +30,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import ClassVar, Protocol, runtime_checkable
 
+from helix_cosim import contracts
 from helix_cosim.control import helix_closed_loop as _cl
+from helix_cosim.turbine.data import turbine_scalar
 
 DEFAULT_STROUHAL = 0.25  # baseline St of the helix study (docs/method.md)
 DEFAULT_REFERENCE_WIND_SPEED = 9.0  # m/s, Case I/II hub-height wind (docs/method.md)
-DEFAULT_ROTOR_DIAMETER = 178.3  # m, DTU 10 MW (data/dtu10mw/turbine.toml rotor_diameter)
+DEFAULT_ROTOR_DIAMETER = turbine_scalar("rotor_diameter")  # m, DTU 10 MW (turbine.toml)
 HELIX_DIRECTIONS = ("ccw", "cw")
 
 
@@ -219,6 +221,8 @@ _CLOSED_LOOP_DEFAULTS = {
     "feedforward": 1.0,
 }
 
+#: how each strategy of the registry (:data:`helix_cosim.contracts.STRATEGIES`) is built; the
+#: keys and parameters are the registry's (checked below)
 STRATEGIES: dict[str, StrategySpec] = {
     "greedy": StrategySpec(lambda p: Greedy(), (), {}),
     "sic": StrategySpec(lambda p: StaticDerating(p["pitch_offset"]), ("pitch_offset",), {}),
@@ -231,6 +235,13 @@ STRATEGIES: dict[str, StrategySpec] = {
     "helix_cw": StrategySpec(_helix_builder("cw"), ("amplitude",), _HELIX_DEFAULTS),
     "helix_closed_loop": StrategySpec(_closed_loop_builder, (), _CLOSED_LOOP_DEFAULTS),
 }
+
+
+if set(STRATEGIES) != set(contracts.STRATEGIES) or any(
+        spec.allowed != contracts.STRATEGIES[name].parameters for name, spec in STRATEGIES.items()):
+    raise RuntimeError("control.strategies.STRATEGIES and contracts.STRATEGIES disagree: give "
+                      "every strategy a builder here and an entry there, with the same "
+                      "parameters in the same order")
 
 
 def make_strategy(name: str, params: Mapping[str, float] | None = None) -> PitchStrategy:

@@ -12,7 +12,7 @@ diameters::
     stagger = 1.5            # D: every second row shifted by this much in y
     first_x = 3.0            # D from the inflow plane to the first row
     centre_y = 900.0         # m: the farm's centre across the wind (default 600)
-    hub_height = 119.0       # m
+    hub_height = 119.0       # m (default: the turbine data's hub height)
     strategy = "helix_ccw"   # the first row's strategy (the other rows are greedy)
     [layout.controller_parameters]
     amplitude_deg = 4.0
@@ -27,19 +27,19 @@ from __future__ import annotations
 from typing import Any
 
 from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.turbine.data import turbine_scalar
 
 LAYOUT_KINDS = ("row", "grid")
 LAYOUT_KEYS = {"kind", "rows", "columns", "spacing", "lateral_spacing", "stagger", "first_x",
                "centre_y", "hub_height", "strategy", "controller_parameters"}  # fmt: skip
 #: defaults: the study's layout (first rotor 3 D behind the inflow plane, rows 5 D apart)
 DEFAULTS = {"columns": 1, "spacing": 5.0, "lateral_spacing": 3.0, "stagger": 0.0,
-            "first_x": 3.0, "centre_y": 600.0, "hub_height": 119.0}  # fmt: skip
+            "first_x": 3.0, "centre_y": 600.0,
+            "hub_height": turbine_scalar("hub_height")}  # fmt: skip
 
 
 def _rotor_diameter() -> float:
-    from helix_cosim.turbine.properties import load_turbine
-
-    return float(load_turbine("dtu10mw").rotor_diameter)
+    return turbine_scalar("rotor_diameter")
 
 
 def _count(source: str, key: str, value: Any) -> int:

@@ -49,8 +49,6 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
-import numpy as np
-
 from helix_cosim.cosim.errors import ScenarioError
 
 #: longest simulated time [s] a scenario may ask for: 11.6 days, far beyond any study run
@@ -114,11 +112,11 @@ def _fmt(x: float) -> str:
 def _dtu10mw() -> tuple[float, float, float, float]:
     """(cut-in wind speed [m/s], cut-out wind speed [m/s], rated rotor speed [rad/s], rotor
     diameter [m]) of the DTU 10 MW: the envelope is the span of its operating curve."""
-    from helix_cosim.turbine.properties import load_operating_curve, load_turbine
+    from helix_cosim.turbine.data import operating_curve_columns, turbine_scalar
 
-    u = load_operating_curve("dtu10mw")["wind_speed_mps"]
-    props = load_turbine("dtu10mw")
-    return float(np.min(u)), float(np.max(u)), props.rated_rotor_speed, props.rotor_diameter
+    u = operating_curve_columns()["wind_speed_mps"]
+    return (min(u), max(u), turbine_scalar("rated_rotor_speed"),
+            turbine_scalar("rotor_diameter"))
 
 
 def rotor_diameter() -> float:
@@ -193,7 +191,8 @@ INTEGER_PARAMETERS: dict[str, dict[str, tuple[int, int | None]]] = {
     # nx, ny, nz = 0: not the uniform grid (the flow FMU's default stretched wake grid)
     "flow": {"nx": (0, None), "ny": (0, None), "nz": (0, None), "seed": (0, 2**32 - 1),
              "precision": (0, 1), "inflow_kind": (0, 1)},
-    "turbine": {"inflow_mode": (0, 1), "n_radial": (1, None), "n_azimuthal": (1, None)},
+    "turbine": {"inflow_mode": (0, 1), "n_radial": (1, None), "n_azimuthal": (1, None),
+                "initial_rotor_speed_from_curve": (0, 1), "initial_pitch_from_curve": (0, 1)},
 }
 
 

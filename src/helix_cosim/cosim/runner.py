@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from helix_cosim import __version__
+from helix_cosim.contracts import FLOW_OUTPUT_ENV
 from helix_cosim.cosim.errors import (
     ResultsFolderError,
     ResultsWriteError,
@@ -57,7 +58,6 @@ from helix_cosim.cosim.recorder import Recorder
 from helix_cosim.cosim.scenario import Scenario, load_scenario
 from helix_cosim.cosim.ssp import write_ssd, write_ssp
 from helix_cosim.cosim.wiring import System, build_system
-from helix_cosim.fmi.flow_base import FLOW_OUTPUT_ENV
 
 #: how often a running simulation rewrites run.json with its progress [s of wall time]
 RUN_JSON_REFRESH_S = 20.0

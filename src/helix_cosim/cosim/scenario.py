@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from helix_cosim import contracts
 from helix_cosim.cosim.errors import ScenarioError
 from helix_cosim.cosim.layout import layout_turbines
 from helix_cosim.cosim.plausibility import (
@@ -32,22 +31,16 @@ from helix_cosim.cosim.plausibility import (
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
-#: controller strategy name -> controller FMU file (built by ``make fmus``)
-STRATEGY_FMUS = {
-    "greedy": "HelixControllerGreedy.fmu",
-    "sic": "HelixControllerSic.fmu",
-    "dic": "HelixControllerDic.fmu",
-    "helix_ccw": "HelixControllerHelixCcw.fmu",
-    "helix_cw": "HelixControllerHelixCw.fmu",
-    "helix_closed_loop": "HelixControllerHelixClosedLoop.fmu",
-}
-TURBINE_FMU = "HelixTurbine.fmu"
+#: controller strategy name -> controller FMU file (built by ``make fmus``; the registry is
+#: :data:`helix_cosim.contracts.STRATEGIES`)
+STRATEGY_FMUS = {name: entry.fmu for name, entry in contracts.STRATEGIES.items()}
+TURBINE_FMU = f"{contracts.TURBINE_MODEL}.fmu"
 
 
 def flow_fmu_name(n_turbines: int) -> str:
     """The flow FMU of a layout of ``n_turbines`` (``helix-cosim build-fmus --turbines N``
     builds any size; ``make fmus`` builds 1 to 4)."""
-    return f"HelixFlow{n_turbines}T.fmu"
+    return f"{contracts.flow_model(n_turbines)}.fmu"
 
 #: outputs every run records where the FMU has them (the template's ``record`` adds more)
 DEFAULT_RECORD = {
@@ -58,13 +51,10 @@ DEFAULT_RECORD = {
                    "pitch_tilt", "pitch_yaw", "generator_speed_filtered"],
 }
 
-#: sections of a tuned-parameter file -> (unit role, FMU parameter-name prefix)
-PARAMETER_FILE_SECTIONS = {
-    "pitch_actuator": ("turbine", "actuator_"),
-    "moment_filter": ("controller", "moment_filter_"),
-    "speed_filter": ("controller", "speed_filter_"),
-    "helix_compensation": ("controller", ""),
-}
+#: sections of a tuned-parameter file -> (unit role, FMU parameter-name prefix); the format
+#: is :data:`helix_cosim.contracts.PARAMETER_SECTIONS`
+PARAMETER_FILE_SECTIONS = {name: (section.role, section.prefix)
+                           for name, section in contracts.PARAMETER_SECTIONS.items()}
 
 _TOP_KEYS = {"scenario", "simulation", "wind", "template", "turbines", "layout", "flow",
              "units", "connections"}
@@ -293,45 +283,28 @@ def convert_parameters(source: str, key: str, params: Any,
 def load_parameter_file(path: Path, source: str, key: str) -> dict[str, dict[str, float]]:
     """Read a tuned-parameter TOML file -> {role: {fmu parameter: value}}.
 
-    Sections and their mapping are :data:`PARAMETER_FILE_SECTIONS`; sub-tables (such as
-    ``[pitch_actuator.fit]``, the fit report) are metadata and skipped.
+    The format (sections, their mapping, metadata sub-tables such as ``[pitch_actuator.fit]``
+    that are skipped) is :func:`helix_cosim.contracts.parameter_file_values`; a missing file is
+    named with ``source`` and ``key`` (where the scenario names it), an error inside the file
+    with the file and its key.
     """
     if not path.is_file():
         raise ScenarioError(source, key, f"parameter file {str(path)!r} does not exist")
-    data = read_toml(path)
-    by_role: dict[str, dict[str, float]] = {"turbine": {}, "controller": {}}
-    for section, table in data.items():
-        if section not in PARAMETER_FILE_SECTIONS:
-            raise ScenarioError(
-                str(path), section,
-                f"unknown section; allowed: {', '.join(PARAMETER_FILE_SECTIONS)}",
-            )
-        if not isinstance(table, dict):
-            raise ScenarioError(str(path), section, f"must be a table ([{section}] with "
-                                f"name = value lines), got {table!r}")
-        role, prefix = PARAMETER_FILE_SECTIONS[section]
-        for name, value in table.items():
-            if isinstance(value, dict):
-                continue
-            if isinstance(value, (str, bool)):
-                continue  # descriptive entries (e.g. units, source) are not parameters
-            by_role[role][prefix + name] = _number(str(path), f"{section}.{name}", value)
-    return by_role
+    try:
+        return contracts.parameter_file_values(path)
+    except contracts.ParameterFileError as exc:
+        raise ScenarioError(exc.file, exc.key, exc.message) from exc
 
 
-def reference_initial_state(wind_speed: float) -> dict[str, float]:
-    """Template default for the turbine's initial state: rotor speed and pitch of the reference
-    operating curve (HAWCStab2 columns of data/dtu10mw/operating_curve.csv) at
-    ``wind_speed`` [m/s], so a run starts near its steady state instead of spinning up for
-    minutes. A scenario's ``turbine_parameters`` override it."""
-    from helix_cosim.turbine.properties import load_operating_curve
-
-    curve = load_operating_curve("dtu10mw")
-    u = curve["wind_speed_mps"]
-    rpm = float(np.interp(wind_speed, u, curve["rotor_speed_rpm_hs2"]))
-    pitch = float(np.interp(wind_speed, u, curve["pitch_deg_hs2"]))
-    return {"initial_rotor_speed": rpm * 2.0 * math.pi / 60.0,
-            "initial_pitch": math.radians(pitch)}
+def _initial_state_from_curve(turbine_parameters: dict[str, float]) -> None:
+    """Template default for the turbine's initial state: the turbine FMU takes each of rotor
+    speed and pitch that no template, file or ``turbine_parameters`` gives from its own
+    operating curve at its ``wind_speed`` input (the flags of
+    :data:`helix_cosim.contracts.INITIAL_STATE_FROM_CURVE`), so a run starts near its steady
+    state instead of spinning up for minutes; a given value is used as it is."""
+    for state, flag in contracts.INITIAL_STATE_FROM_CURVE.items():
+        if state not in turbine_parameters:
+            turbine_parameters.setdefault(flag, 1.0)
 
 
 def _resolve(base: Path, p: str | Path) -> Path:
@@ -392,7 +365,8 @@ def _simulation_settings(source: str, base_dir: Path, sim_raw: dict[str, Any],
     if "fmu_dir" in merged:
         sim.fmu_dir = _resolve(base_dir, _path(*where("fmu_dir"), merged["fmu_dir"]))
     else:  # default: $HELIX_COSIM_FMU_DIR, else fmus/ in the working directory
-        sim.fmu_dir = Path(os.environ.get("HELIX_COSIM_FMU_DIR", "fmus")).resolve()
+        sim.fmu_dir = Path(os.environ.get(contracts.FMU_DIR_ENV,
+                                          contracts.DEFAULT_FMU_DIR)).resolve()
     _check_times(sim, where)
     return sim
 
@@ -565,7 +539,7 @@ def scenario_from_dict(
             ctrl_fmu = _resolve(base_dir, _path(source, f"{key}.controller_fmu",
                                                 t_raw["controller_fmu"]))
         else:
-            strategy = strategy or "greedy"
+            strategy = strategy or contracts.DEFAULT_STRATEGY
             if strategy not in STRATEGY_FMUS:
                 raise ScenarioError(source, f"{key}.strategy",
                                     f"{strategy!r} is not one of {', '.join(STRATEGY_FMUS)} "
@@ -585,10 +559,8 @@ def scenario_from_dict(
                                            role_templates[role].get("parameters", {}), role)
                   for role in ("turbine", "controller")}
         params["turbine"].setdefault("shear_exponent", shear)
-        if flow_raw is not None:
-            params["turbine"].setdefault("inflow_mode", 1.0)  # coupled to the flow unit
-        for pname, pvalue in reference_initial_state(wind_speed).items():
-            params["turbine"].setdefault(pname, pvalue)
+        if flow_raw is not None:  # coupled to the flow unit
+            params["turbine"].setdefault(contracts.INFLOW_MODE, float(contracts.COUPLED_MODE))
         files = _string_list(source, f"{key}.parameter_files", t_raw.get("parameter_files", []))
         for j, f in enumerate(files):
             loaded = load_parameter_file(_resolve(base_dir, f), source,
@@ -598,6 +570,7 @@ def scenario_from_dict(
         for role in ("turbine", "controller"):
             params[role].update(convert_parameters(source, f"{key}.{role}_parameters",
                                                    t_raw.get(f"{role}_parameters", {}), role))
+        _initial_state_from_curve(params["turbine"])
         inputs = {"wind_speed": wind_speed}
         inputs.update(convert_parameters(source, f"{key}.turbine_inputs",
                                          t_raw.get("turbine_inputs", {}), "turbine_input"))

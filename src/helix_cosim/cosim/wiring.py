@@ -18,29 +18,30 @@ from __future__ import annotations
 
 import difflib
 import math
-import re
 from dataclasses import dataclass, field
 
+from helix_cosim import contracts
 from helix_cosim.cosim.errors import ScenarioError
 from helix_cosim.cosim.fmu_unit import FmuInfo, read_fmu_info
 from helix_cosim.cosim.plausibility import MAX_RECORD_BYTES, check_spacing, summarise_names
 from helix_cosim.cosim.scenario import DEFAULT_RECORD, ConnectionSpec, Scenario, UnitSpec
 
 #: template aliases: controller input <- turbine output of another name
-CONTROLLER_INPUT_ALIASES = {"wind_speed": "rotor_wind_speed"}
+CONTROLLER_INPUT_ALIASES = contracts.CONTROLLER_INPUT_ALIASES
 
 
 def optional_inputs(spec: UnitSpec, info: FmuInfo) -> set[str]:
     """Inputs of a unit that its mode does not use: a turbine in ``bem`` mode
     (``inflow_mode`` 0) ignores the actuator-point velocities, one in ``coupled`` mode the
     scalar ``wind_speed``."""
-    if spec.role != "turbine" or "inflow_mode" not in info.variables:
+    if spec.role != "turbine" or contracts.INFLOW_MODE not in info.variables:
         return set()
-    mode = spec.parameters.get("inflow_mode", info.variables["inflow_mode"].start)
-    coupled = int(round(float(mode or 0))) == 1
+    mode = spec.parameters.get(contracts.INFLOW_MODE,
+                               info.variables[contracts.INFLOW_MODE].start)
+    coupled = int(round(float(mode or 0))) == contracts.COUPLED_MODE
     if coupled:
-        return {"wind_speed"}
-    return {n for n in info.names("input") if n.startswith("point_")}
+        return {contracts.WIND_SPEED_INPUT}
+    return {n for n in info.names("input") if n.startswith(contracts.POINT_PREFIX)}
 
 
 @dataclass
@@ -90,11 +91,11 @@ def _template_connections(scenario: Scenario, infos: dict[str, FmuInfo]) -> list
         f_info = infos["flow"]
         f_out, f_in = set(f_info.names("output")), f_info.names("input")
         for i, t in enumerate(scenario.turbines):
-            tu, prefix = f"{t.name}_turbine", f"t{i}_"
+            tu, prefix = f"{t.name}_turbine", contracts.flow_prefix(i)
             t_info = infos[tu]
             t_out = set(t_info.names("output"))
             for inp in t_info.names("input"):
-                if prefix + inp in f_out and inp.startswith("point_"):
+                if prefix + inp in f_out and inp.startswith(contracts.POINT_PREFIX):
                     conns.append(ConnectionSpec("flow", prefix + inp, tu, inp,
                                                 key=f"template flow {t.name}"))
             for inp in f_in:
@@ -107,7 +108,7 @@ def _template_connections(scenario: Scenario, infos: dict[str, FmuInfo]) -> list
 def is_field_signal(var: str) -> bool:
     """Actuator-point vectors (``point_*``, ``t<i>_point_*``): exchanged every step but not
     recorded as time series (the flow unit writes fields to its own files)."""
-    return var.startswith("point_") or "_point_" in var
+    return contracts.is_point_signal(var)
 
 
 def _unconnected_message(spec: UnitSpec, info: FmuInfo, missing: list[str]) -> str:
@@ -153,7 +154,8 @@ def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
         hub_z = _flow_value(flow, info, "hub_height")
         hubs = []
         for i, t in enumerate(scenario.turbines):
-            x, y = _flow_value(flow, info, f"t{i}_x"), _flow_value(flow, info, f"t{i}_y")
+            x = _flow_value(flow, info, contracts.flow_signal(i, "x"))
+            y = _flow_value(flow, info, contracts.flow_signal(i, "y"))
             if x is None or y is None or hub_z is None:
                 return  # a flow FMU without our layout parameters
             hubs.append((t.name, f"turbines[{i}]", (x, y, hub_z)))
@@ -170,7 +172,8 @@ def _check_flow_config(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
             continue
         from helix_cosim.fmi.flow_base import flow_config_from_parameters
 
-        n = sum(1 for name in info.variables if re.fullmatch(r"t\d+_x", name))
+        n = sum(1 for name in info.variables
+                if (split := contracts.split_flow_signal(name)) and split[1] == "x")
 
         def value(name: str, flow: UnitSpec = flow, info: FmuInfo = info) -> float | str:
             if name in flow.parameters:

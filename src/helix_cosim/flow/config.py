@@ -11,6 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from helix_cosim.contracts import N_AZIMUTHAL, N_RADIAL
+from helix_cosim.turbine.data import turbine_scalar
+
 from .fringe import FringeSettings
 from .grid import Grid, WakeGridSpec
 from .output import OutputSettings
@@ -34,6 +37,18 @@ def _check_keys(data: dict, cls: type, where: str) -> None:
             raise ValueError(f"unknown {where} key {key!r}; allowed keys: {', '.join(allowed)}")
 
 
+#: Tip radius [m] of a flow configuration's rotor that gives none: half the DTU 10 MW's
+#: nominal diameter (178.3 m / 2 = 89.15 m), not the turbine data's TipRad of 89.2 m (the data
+#: note the 0.05 m between the two sources). The flow FMU does not use it: it passes the turbine
+#: data's 89.2 m, the radius of the turbine FMU's actuator points. Flow configurations used
+#: alone (the flow tests, ``helix-cosim convergence``) keep it until the study running on the
+#: present model is complete, because 89.2 m changes their results (docs/flow.md, "Rotor
+#: radius").
+DEFAULT_TIP_RADIUS = 0.5 * turbine_scalar("rotor_diameter")
+#: hub height [m] of a configuration that gives none: the turbine data's
+DEFAULT_HUB_HEIGHT = turbine_scalar("hub_height")
+
+
 @dataclass(frozen=True)
 class TurbineSpec:
     """Rotor placement and actuator grid of one turbine (DTU 10 MW defaults).
@@ -47,10 +62,10 @@ class TurbineSpec:
     x: float
     y: float
     z: float | None = None
-    n_radial: int = 16
-    n_azimuthal: int = 32
-    root_radius: float = 2.8
-    tip_radius: float = 89.15
+    n_radial: int = N_RADIAL
+    n_azimuthal: int = N_AZIMUTHAL
+    root_radius: float = turbine_scalar("root_radius")
+    tip_radius: float = DEFAULT_TIP_RADIUS
 
     @classmethod
     def from_dict(cls, data: dict) -> TurbineSpec:
@@ -139,7 +154,7 @@ class FlowConfig:
     ti: float = 0.05
     z0: float = 2.0e-4
     seed: int = 1
-    hub_height: float = 119.0
+    hub_height: float = DEFAULT_HUB_HEIGHT
     dt: float = 0.8
     ground: str | None = None
     turbines: tuple[TurbineSpec, ...] = ()

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from helix_cosim.turbine.data import turbine_scalar
+
 #: Largest prime factor allowed for the periodic sizes nx (and a uniform ny) so that the
 #: FFTs stay fast.
 _MAX_FFT_PRIME = 7
@@ -441,10 +443,10 @@ class GridMetrics:
         )  # fmt: skip
 
 
-#: Default margin of the core around the rotors [m]: half a DTU 10 MW diameter on every side
-#: of the rotor-swept tube, for the helix's wake meander (a few tenths of D at 5 D, Case I
-#: in docs/flow.md) and the wake's spreading.
-DEFAULT_CORE_MARGIN = 89.15
+#: Default margin of the core around the rotors [m]: half a DTU 10 MW diameter (89.15 m) on
+#: every side of the rotor-swept tube, for the helix's wake meander (a few tenths of D at 5 D,
+#: Case I in docs/flow.md) and the wake's spreading.
+DEFAULT_CORE_MARGIN = 0.5 * turbine_scalar("rotor_diameter")
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,10 @@
 
 Two ways to make a controller FMU:
 
-* a helix-cosim strategy: subclass :class:`StrategyControllerFmu` and set ``strategy`` (one
-  uniquely named adapter file per strategy, see ``helix_controller_*.py``);
+* a helix-cosim strategy: an entry of the strategy registry
+  (:data:`helix_cosim.contracts.STRATEGIES`); ``fmi/build.py`` generates its uniquely named
+  adapter script ``helix_controller_<strategy>.py``, a :class:`StrategyControllerFmu`
+  subclass that sets ``strategy``;
 * your own controller: subclass :class:`ContractControllerFmu`, list extra parameters in
   ``extra_parameters`` and implement :meth:`ContractControllerFmu.compute`; build it with
   ``helix_cosim.fmi.build.build_fmu``. The turbine and the orchestrator only need the contract
@@ -16,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
+from helix_cosim import contracts
 from helix_cosim.control.controller import (
     OUTPUT_NAMES,
     ControllerConfig,
@@ -24,11 +27,21 @@ from helix_cosim.control.controller import (
 )
 from helix_cosim.control.strategies import STRATEGIES, make_strategy
 from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
+from helix_cosim.turbine.data import operating_curve_columns, turbine_scalar
+
+
+def _curve_rotor_speed(wind_speed: float) -> float:
+    """Rotor speed [rad/s] of the reference operating curve at one of its wind speeds [m/s]."""
+    curve = operating_curve_columns()
+    rpm = curve["rotor_speed_rpm_hs2"][curve["wind_speed_mps"].index(wind_speed)]
+    return rpm * 2.0 * math.pi / 60.0
+
 
 # Operating point of the DTU 10 MW at 9 m/s (reference curve: 7.2247 rpm), used as input
 # start values so that a controller FMU simulated alone answers a realistic state.
-_ROTOR_SPEED_9MS = 7.224695 * 2.0 * math.pi / 60.0  # rad/s
-_GEARBOX = 50.0
+_START_WIND_SPEED = 9.0  # m/s
+_ROTOR_SPEED_9MS = _curve_rotor_speed(_START_WIND_SPEED)  # rad/s
+_GEARBOX = turbine_scalar("gearbox_ratio")
 
 CONTRACT_INPUTS: tuple[VariableSpec, ...] = (
     VariableSpec("azimuth", "input", "rad", "blade-1 azimuth, 0 = up, in rotation direction"),
@@ -40,7 +53,8 @@ CONTRACT_INPUTS: tuple[VariableSpec, ...] = (
       for b in (1, 2, 3)),
     *(VariableSpec(f"root_moment_oop_{b}", "input", "N.m",
                    f"out-of-plane root bending moment of blade {b}") for b in (1, 2, 3)),
-    VariableSpec("wind_speed", "input", "m/s", "wind speed (information only)", 9.0),
+    VariableSpec("wind_speed", "input", "m/s", "wind speed (information only)",
+                 _START_WIND_SPEED),
 )
 
 CONTRACT_OUTPUTS: tuple[VariableSpec, ...] = (
@@ -172,11 +186,21 @@ class ContractControllerFmu(HelixFmuBase):
         self.write_outputs(self.compute(t, h, self.measurements()))
 
 
-class StrategyControllerFmu(ContractControllerFmu):
-    """Our controller (``helix_cosim.control``) with one pitch strategy."""
+#: every strategy's extra output by name (the registry lists the names per strategy)
+STRATEGY_OUTPUTS: dict[str, VariableSpec] = {s.name: s for s in CLOSED_LOOP_OUTPUTS}
 
-    strategy: ClassVar[str] = "greedy"
-    extra_outputs: ClassVar[tuple[VariableSpec, ...]] = ()
+
+class StrategyControllerFmu(ContractControllerFmu):
+    """Our controller (``helix_cosim.control``) with one pitch strategy; its extra outputs
+    are those the strategy's registry entry names."""
+
+    strategy: ClassVar[str] = contracts.DEFAULT_STRATEGY
+
+    @classmethod
+    def strategy_outputs(cls) -> tuple[VariableSpec, ...]:
+        """The extra outputs of the strategy (its ``diagnostics()``)."""
+        return tuple(STRATEGY_OUTPUTS[name]
+                     for name in contracts.strategy_entry(cls.strategy).extra_outputs)
 
     @classmethod
     def variable_specs(cls) -> list[VariableSpec]:
@@ -189,8 +213,8 @@ class StrategyControllerFmu(ContractControllerFmu):
         strategy = [VariableSpec(name, "parameter", *STRATEGY_PARAMETER_UNITS[name],
                                  start=starts[name], tunable=False)
                     for name in spec.allowed]
-        return [*CONTRACT_INPUTS, *CONTRACT_OUTPUTS, *DIAGNOSTIC_OUTPUTS, *cls.extra_outputs,
-                *config, *strategy]
+        return [*CONTRACT_INPUTS, *CONTRACT_OUTPUTS, *DIAGNOSTIC_OUTPUTS,
+                *cls.strategy_outputs(), *cls.extra_outputs, *config, *strategy]
 
     def _initialize(self) -> None:
         config = ControllerConfig.from_dict(
@@ -207,3 +231,5 @@ class StrategyControllerFmu(ContractControllerFmu):
 
 
 assert set(OUTPUT_NAMES) == {s.name for s in (*CONTRACT_OUTPUTS, *DIAGNOSTIC_OUTPUTS)}
+assert tuple(s.name for s in CONTRACT_INPUTS) == contracts.CONTROLLER_INPUTS
+assert tuple(s.name for s in CONTRACT_OUTPUTS) == contracts.CONTROLLER_OUTPUTS

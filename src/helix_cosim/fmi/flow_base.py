@@ -20,6 +20,7 @@ from pythonfmu import Fmi2Causality
 
 # first: the persistent numba cache must be in place before the flow kernels are compiled
 import helix_cosim.fmi.kernel_cache  # noqa: F401
+from helix_cosim import contracts
 from helix_cosim.flow.config import FlowConfig
 from helix_cosim.flow.grid import (
     DEFAULT_CORE_MARGIN,
@@ -41,8 +42,8 @@ from helix_cosim.resolution import DEFAULT_WAKE_CELL, LES_DT_PER_CELL, WAKE_KERN
 from helix_cosim.turbine.properties import load_turbine
 
 #: folder of the field files when the ``output_dir`` parameter is empty (how our master passes
-#: it: fmi2SetString corrupts the heap on pythonfmu 0.7, docs/cosim.md)
-FLOW_OUTPUT_ENV = "HELIX_COSIM_FLOW_OUTPUT_DIR"
+#: it: fmi2SetString corrupts the heap on pythonfmu 0.7, docs/cosim.md); a contract
+FLOW_OUTPUT_ENV = contracts.FLOW_OUTPUT_ENV
 INFLOW_KINDS = {0: "uniform", 1: "turbulent"}
 PRECISIONS = {0: "float32", 1: "float64"}
 PROBE_DISTANCES = (3.0, 5.0, 7.0)  # rotor diameters behind turbine 0
@@ -176,7 +177,7 @@ class FlowFmuBase(HelixFmuBase):
             v("ti", "parameter", "1", "target turbulence intensity (turbulent inflow)", 0.05),
             v("z0", "parameter", "m", "roughness length", 2.0e-4),
             v("seed", "parameter", "1", "random seed of the turbulent inflow", 1.0),
-            v("hub_height", "parameter", "m", "hub height", 119.0),
+            v("hub_height", "parameter", "m", "hub height", _ROTOR.hub_height),
             v("les_dt", "parameter", "s", "largest LES time step (a communication step is "
               f"split into equal substeps); 0: {LES_DT_PER_CELL:g} s/m x the x cell", 0.0),
             v("kernel_width", "parameter", "m", "Gaussian force-projection width; 0: "

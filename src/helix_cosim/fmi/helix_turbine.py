@@ -3,6 +3,9 @@
 Wraps :class:`helix_cosim.turbine.model.TurbineModel`. Variables and conventions:
 docs/interfaces.md. Simulated alone (``fmpy simulate HelixTurbine.fmu``) with its default
 inputs (9 m/s, zero generator torque, zero pitch) the rotor spins up from its initial speed.
+With ``initial_rotor_speed_from_curve`` / ``initial_pitch_from_curve`` = 1 (what a scenario
+sets for a state it does not give) the initial rotor speed / pitch are those of the turbine's
+operating curve at the ``wind_speed`` input instead of the parameters' values.
 """
 
 from __future__ import annotations
@@ -10,12 +13,17 @@ from __future__ import annotations
 from helix_cosim.fmi.requirements import require
 
 # first: a missing package is named before the imports below would fail unnamed
-require("turbine", "HelixTurbine")
+require("turbine", "HelixTurbine")  # contracts.TURBINE_MODEL (not imported before this)
 
 import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from helix_cosim.contracts import (  # noqa: E402
+    INFLOW_MODE,
+    INFLOW_MODES,
+    INITIAL_STATE_FROM_CURVE,
+)
 from helix_cosim.fmi.base import HelixFmuBase, VariableSpec  # noqa: E402
 from helix_cosim.fmi.points import (  # noqa: E402
     N_AZIMUTHAL,
@@ -27,9 +35,8 @@ from helix_cosim.fmi.points import (  # noqa: E402
 )
 from helix_cosim.turbine.actuator import ActuatorParameters  # noqa: E402
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel  # noqa: E402
-from helix_cosim.turbine.properties import load_turbine  # noqa: E402
+from helix_cosim.turbine.properties import load_turbine, operating_point  # noqa: E402
 
-INFLOW_MODES = {0: "bem", 1: "coupled"}
 _ACT = ActuatorParameters()
 
 
@@ -55,12 +62,15 @@ def _turbine_variables() -> list[VariableSpec]:
         v("tilt_moment", "output", "N.m", "fixed-frame hub moment about +y: sum_b M_b cos psi_b"),
         v("yaw_moment", "output", "N.m", "fixed-frame hub moment about +z: sum_b M_b sin psi_b"),
         v("rotor_wind_speed", "output", "m/s", "rotor-averaged free wind speed"),
-        v("inflow_mode", "parameter", "1", "0 = bem (standalone), 1 = coupled (flow unit)", 0.0),
+        v(INFLOW_MODE, "parameter", "1", "0 = bem (standalone), 1 = coupled (flow unit)", 0.0),
         v("shear_exponent", "parameter", "1", "power-law shear exponent (bem mode)", 0.0),
         v("air_density", "parameter", "kg/m3", "air density", 1.225),
         v("initial_rotor_speed", "parameter", "rad/s", "rotor speed at t = 0", 0.3),
         v("initial_pitch", "parameter", "rad", "blade pitch at t = 0", 0.0),
         v("initial_azimuth", "parameter", "rad", "blade-1 azimuth at t = 0", 0.0),
+        *(v(flag, "parameter", "1", f"1 = {state} from the operating curve at the wind_speed "
+            f"input (data/dtu10mw/operating_curve.csv), 0 = the parameter {state}", 0.0)
+          for state, flag in INITIAL_STATE_FROM_CURVE.items()),
         v("aero_max_substep", "parameter", "s", "aerodynamics re-evaluated at least this often",
           0.05),
     ]
@@ -100,9 +110,9 @@ class HelixTurbine(HelixFmuBase):
         return _turbine_variables()
 
     def _config(self) -> TurbineConfig:
-        mode = int(round(self.value("inflow_mode")))
+        mode = int(round(self.value(INFLOW_MODE)))
         if mode not in INFLOW_MODES:
-            raise ValueError(f"inflow_mode = {self.value('inflow_mode')}: allowed "
+            raise ValueError(f"{INFLOW_MODE} = {self.value(INFLOW_MODE)}: allowed "
                              f"{', '.join(f'{k} ({n})' for k, n in INFLOW_MODES.items())}")
         actuator = ActuatorParameters(**{
             name: self.value(f"actuator_{name}")
@@ -124,12 +134,28 @@ class HelixTurbine(HelixFmuBase):
     def _pitch_command(self) -> np.ndarray:
         return np.array([self.value(f"pitch_command_{b}") for b in (1, 2, 3)])
 
+    def _initial_state(self) -> dict[str, float]:
+        """Initial rotor speed [rad/s] and pitch [rad]: each the parameter's value, or with its
+        ``*_from_curve`` flag 1 the operating curve's at the ``wind_speed`` input."""
+        state = {name: self.value(name) for name in INITIAL_STATE_FROM_CURVE}
+        flags = {name: self.value(flag) for name, flag in INITIAL_STATE_FROM_CURVE.items()}
+        for name, flag in flags.items():
+            if flag not in (0.0, 1.0):
+                raise ValueError(f"{INITIAL_STATE_FROM_CURVE[name]} = {flag}: allowed 0 (the "
+                                 f"parameter {name}), 1 (the operating curve)")
+        if any(flags.values()):
+            curve = dict(zip(("initial_rotor_speed", "initial_pitch"),
+                             operating_point(self.value("wind_speed")), strict=True))
+            state.update({name: curve[name] for name, flag in flags.items() if flag})
+        return state
+
     def _initialize(self) -> None:
         model = TurbineModel(load_turbine("dtu10mw"), self._config())
+        initial = self._initial_state()
         model.initialize(
             wind_speed=self.value("wind_speed"),
-            rotor_speed=self.value("initial_rotor_speed"),
-            pitch=self.value("initial_pitch"),
+            rotor_speed=initial["initial_rotor_speed"],
+            pitch=initial["initial_pitch"],
             azimuth=self.value("initial_azimuth") % (2.0 * math.pi),
             # the torque input the master set during initialisation: outputs at t = 0 are
             # those of the state and inputs the FMU has (0 standalone: no torque, no power)

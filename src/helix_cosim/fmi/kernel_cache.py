@@ -28,9 +28,10 @@ import os
 from pathlib import Path
 
 import helix_cosim
+from helix_cosim import contracts
 
-#: environment variable for the root folder of helix-cosim's caches
-CACHE_ENV = "HELIX_COSIM_CACHE"
+#: environment variable for the root folder of helix-cosim's caches (a contract)
+CACHE_ENV = contracts.CACHE_ENV
 PACKAGE_DIR = Path(helix_cosim.__file__).resolve().parent
 
 _installed: list[type] = []

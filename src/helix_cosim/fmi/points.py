@@ -1,10 +1,11 @@
 """The actuator-point interface as FMI variables (docs/interfaces.md, "Coupled mode").
 
 Shared by the turbine FMU (velocities in, forces out) and the flow FMU (the reverse, one set
-per turbine with a ``t<i>_`` prefix), so both sides declare the same names and units. The
-grid size is the turbine model's default (16 x 32 points), fixed when an FMU is built because
-it sets the number of variables. The velocities of one rotor (u, v, w, each in point order)
-are one value block of ``HelixFmuBase`` (:func:`velocity_block`), its forces another
+per turbine with a ``t<i>_`` prefix), so both sides declare the same names and units. The names,
+the prefix and the grid (16 x 32 points, fixed when an FMU is built because it sets the number
+of variables) are contracts (:mod:`helix_cosim.contracts`); a test keeps the turbine model's
+default grid equal to them. The velocities of one rotor (u, v, w, each in point order) are one
+value block of ``HelixFmuBase`` (:func:`velocity_block`), its forces another
 (:func:`force_block`): each is one slice of the FMU's float64 store, which the adapters read
 and write as a (3, N_POINTS) view and ``getReal``/``setReal`` serve as numpy slices.
 """
@@ -13,36 +14,22 @@ from __future__ import annotations
 
 import numpy as np
 
+from helix_cosim.contracts import (
+    FORCE_COMPONENTS,
+    N_AZIMUTHAL,
+    N_POINTS,
+    N_RADIAL,
+    VELOCITY_COMPONENTS,
+    force_block,
+    force_names,
+    velocity_block,
+    velocity_names,
+)
 from helix_cosim.fmi.base import VariableSpec
-from helix_cosim.turbine.model import TurbineConfig
 
-_GRID = TurbineConfig()
-N_RADIAL, N_AZIMUTHAL = _GRID.n_radial, _GRID.n_azimuthal
-N_POINTS = N_RADIAL * N_AZIMUTHAL
-VELOCITY_COMPONENTS = ("u", "v", "w")  # along x, y, z
-FORCE_COMPONENTS = ("x", "y", "z")
-
-
-def velocity_names(prefix: str = "") -> tuple[tuple[str, ...], ...]:
-    """(u names, v names, w names) of ``<prefix>point_<c>_<k>``."""
-    return tuple(tuple(f"{prefix}point_{c}_{k}" for k in range(N_POINTS))
-                 for c in VELOCITY_COMPONENTS)
-
-
-def force_names(prefix: str = "") -> tuple[tuple[str, ...], ...]:
-    """(fx names, fy names, fz names) of ``<prefix>point_f<c>_<k>``."""
-    return tuple(tuple(f"{prefix}point_f{c}_{k}" for k in range(N_POINTS))
-                 for c in FORCE_COMPONENTS)
-
-
-def velocity_block(prefix: str = "") -> str:
-    """Name of the value block of the 3 x N_POINTS velocities [m/s] (u, v, w rows)."""
-    return f"{prefix}point_velocities"
-
-
-def force_block(prefix: str = "") -> str:
-    """Name of the value block of the 3 x N_POINTS forces on the fluid [N] (x, y, z rows)."""
-    return f"{prefix}point_forces"
+__all__ = ["FORCE_COMPONENTS", "N_AZIMUTHAL", "N_POINTS", "N_RADIAL", "VELOCITY_COMPONENTS",
+           "force_block", "force_names", "point_rows", "point_specs", "velocity_block",
+           "velocity_names"]
 
 
 def point_specs(prefix: str, velocity_causality: str, force_causality: str,

@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from helix_cosim.resolution import DEFAULT_WAKE_CELL, LES_DT_PER_CELL, WAKE_KERNEL_CELLS
+from helix_cosim.turbine.data import turbine_scalar
 
 #: DTU 10 MW rotor diameter [m] and hub height [m] (data/dtu10mw/turbine.toml; Bak et al. 2013)
-ROTOR_DIAMETER = 178.3
-HUB_HEIGHT = 119.0
+ROTOR_DIAMETER = turbine_scalar("rotor_diameter")
+HUB_HEIGHT = turbine_scalar("hub_height")
 #: hub-height wind speed of Cases I and II [m/s] and Case II turbulence intensity [-]
 WIND_SPEED = 9.0
 TURBULENCE_INTENSITY = 0.05

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+from helix_cosim.contracts import DEFAULT_FMU_DIR, FMU_DIR_ENV
 from helix_cosim.study.cases import (
     CASE_NAMES,
     DYNAMIC_CASES,
@@ -47,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fmu-dir",
         type=Path,
-        default=Path(os.environ.get("HELIX_COSIM_FMU_DIR", "fmus")),
+        default=Path(os.environ.get(FMU_DIR_ENV, DEFAULT_FMU_DIR)),
         help="built FMUs (copied into the study folder); default fmus",
     )
     p.add_argument(

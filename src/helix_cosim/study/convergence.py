@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from helix_cosim.flow.actuator import DEFAULT_KERNEL_WIDTH_CELLS
+from helix_cosim.flow.config import DEFAULT_HUB_HEIGHT, DEFAULT_TIP_RADIUS
 from helix_cosim.flow.grid import Grid, WakeGridSpec
 from helix_cosim.study.cases import (
     BASELINE_CASE,
@@ -117,8 +118,10 @@ def results_root(root: Path, level: str) -> Path:
 
 # ------------------------------------------------------------------ compact records
 
-#: DTU 10 MW rotor of the flow FMU's actuator grid (y of the hub, hub height, tip radius [m])
-_ROTOR_Y, _HUB_Z, _TIP_RADIUS = 600.0, 119.0, 89.15
+#: DTU 10 MW rotor of the ladder's flow grid (y of the hub, hub height, tip radius [m]); the
+#: radius is the flow package's default 89.15 m (flow.config.DEFAULT_TIP_RADIUS, kept while the
+#: study runs), not the 89.2 m of the flow FMU's actuator disk
+_ROTOR_Y, _HUB_Z, _TIP_RADIUS = 600.0, DEFAULT_HUB_HEIGHT, DEFAULT_TIP_RADIUS
 #: air density of the flow unit [kg/m^3] (disk energy fluxes)
 AIR_DENSITY = 1.225
 

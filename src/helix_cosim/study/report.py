@@ -16,6 +16,7 @@ from helix_cosim.study.cases import (
     BASELINE_STROUHAL,
     CASE_NAMES,
     DYNAMIC_CASES,
+    HUB_HEIGHT,
     LAYOUTS,
     RESOLUTIONS,
     StudySettings,
@@ -396,7 +397,8 @@ def wake_rotation(runs: list[StudyRun]) -> list[str]:
         t = run.ds["time"].values[run.window]
         hub_y = 0.5 * domain_width(run.identity["grid"])
         rate = wake_rotation_rate(
-            t, run.series("flow.probe_3D_wake_y"), run.series("flow.probe_3D_wake_z"), hub_y, 119.0
+            t, run.series("flow.probe_3D_wake_y"), run.series("flow.probe_3D_wake_z"), hub_y,
+            HUB_HEIGHT,
         )
         sense = "counter-clockwise" if rate > 0 else "clockwise"
         out.append(

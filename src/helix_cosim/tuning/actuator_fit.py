@@ -71,6 +71,7 @@ import casadi as ca
 import numpy as np
 from scipy.signal import lfilter, savgol_filter
 
+from helix_cosim.contracts import FIT_TABLE, PITCH_ACTUATOR
 from helix_cosim.tuning.actuator_casadi import (
     actuator_interval_function,
     actuator_linear_maps,
@@ -229,7 +230,7 @@ class ActuatorFit:
             "dead-time screen, multi-start; iteration-bounded",
         }
         fit.update({f"{name}_std_error": se for name, se in self.standard_errors.items()})
-        return {"pitch_actuator": {**values, "fit": fit}}
+        return {PITCH_ACTUATOR: {**values, FIT_TABLE: fit}}
 
 
 def record_peaks(record: ActuatorRecord) -> tuple[float, float]:

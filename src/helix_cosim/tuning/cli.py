@@ -28,6 +28,16 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from helix_cosim.contracts import (
+    FIT_TABLE,
+    HELIX_COMPENSATION,
+    MOMENT_FILTER,
+    PITCH_ACTUATOR,
+    SPEED_FILTER,
+    read_parameter_file,
+    section_values,
+    write_parameter_file,
+)
 from helix_cosim.control.controller import ControllerConfig
 from helix_cosim.tuning.actuator_fit import fit_actuator
 from helix_cosim.tuning.actuator_record import (
@@ -52,7 +62,6 @@ from helix_cosim.tuning.synthetic_actuator import (
     example_header,
     make_example_record,
 )
-from helix_cosim.tuning.toml_output import read_parameter_toml, write_parameter_toml
 from helix_cosim.turbine.actuator import ActuatorParameters
 
 # The speed filter sits inside the speed regulation loop, so it gets a tighter default bound
@@ -60,12 +69,12 @@ from helix_cosim.turbine.actuator import ActuatorParameters
 DEFAULT_SPEED_MAX_PHASE_LAG_DEG = 5.0
 
 ACTUATOR_UNITS = {
-    "pitch_actuator.natural_frequency": "Hz",
-    "pitch_actuator.dead_time": "s",
-    "pitch_actuator.max_rate": "rad/s",
-    "pitch_actuator.max_acceleration": "rad/s^2",
-    "pitch_actuator.fit.rms_residual_deg": "deg",
-    "pitch_actuator.fit.sample_time": "s",
+    f"{PITCH_ACTUATOR}.natural_frequency": "Hz",
+    f"{PITCH_ACTUATOR}.dead_time": "s",
+    f"{PITCH_ACTUATOR}.max_rate": "rad/s",
+    f"{PITCH_ACTUATOR}.max_acceleration": "rad/s^2",
+    f"{PITCH_ACTUATOR}.{FIT_TABLE}.rms_residual_deg": "deg",
+    f"{PITCH_ACTUATOR}.{FIT_TABLE}.sample_time": "s",
 }
 
 
@@ -174,16 +183,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def load_actuator_parameters(path: Path) -> ActuatorParameters:
-    """ActuatorParameters from the ``[pitch_actuator]`` table of a TOML file (``fit`` ignored)."""
-    try:
-        data = read_parameter_toml(path)
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not a UTF-8 text TOML file ({error.reason} at byte "
-                         f"{error.start})") from error
-    if "pitch_actuator" not in data:
-        raise ValueError(f"{path}: no [pitch_actuator] table")
-    values = {k: v for k, v in data["pitch_actuator"].items() if not isinstance(v, dict)}
-    return ActuatorParameters.from_dict(values)
+    """ActuatorParameters from the ``[pitch_actuator]`` table of a tuned-parameter file
+    (``fit`` ignored)."""
+    data = read_parameter_file(path)
+    if PITCH_ACTUATOR not in data:
+        raise ValueError(f"{path}: no [{PITCH_ACTUATOR}] table")
+    return ActuatorParameters.from_dict(section_values(data[PITCH_ACTUATOR]))
 
 
 def _cmd_actuator(args: argparse.Namespace) -> int:
@@ -192,7 +197,7 @@ def _cmd_actuator(args: argparse.Namespace) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     fit = fit_actuator(record, max_dead_time=args.max_dead_time)
     print(fit.report())
-    write_parameter_toml(
+    write_parameter_file(
         args.output,
         fit.toml_tables(),
         header=f"Pitch actuator identified from {record.source} by helix-cosim tune actuator.",
@@ -233,14 +238,14 @@ def _cmd_helix(args: argparse.Namespace) -> int:
     print(f"  real controller + actuator, before: {before.error.report()}")
     print(f"  real controller + actuator, after:  {after.error.report()}")
     tables = comp.toml_tables(actuator_source=str(args.actuator))
-    fit = tables["helix_compensation"]["fit"]
+    fit = tables[HELIX_COMPENSATION][FIT_TABLE]
     fit["verified_relative_error_before"] = before.error.relative_error
     fit["verified_relative_error_after"] = after.error.relative_error
-    write_parameter_toml(
+    write_parameter_file(
         args.output,
         tables,
         header="Helix compensation computed by helix-cosim tune helix.",
-        units={"helix_compensation.azimuth_offset": "rad"},
+        units={f"{HELIX_COMPENSATION}.azimuth_offset": "rad"},
     )
     print(f"wrote {args.output}")
     if args.plot:
@@ -275,12 +280,12 @@ def _cmd_filter(args: argparse.Namespace) -> int:
         print("  reference (controller default): " + reference.report())
         designs.append(design)
         references.append(reference)
-    write_parameter_toml(
+    write_parameter_file(
         args.output,
         filter_toml_tables(*designs),
         header="Controller low-pass filters designed by helix-cosim tune filter "
         "(keys map to ControllerConfig.<table>_frequency / _damping).",
-        units={"moment_filter.frequency": "Hz", "speed_filter.frequency": "Hz"},
+        units={f"{MOMENT_FILTER}.frequency": "Hz", f"{SPEED_FILTER}.frequency": "Hz"},
     )
     print(f"wrote {args.output}")
     if args.plot:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from helix_cosim.contracts import MOMENT_FILTER, SPEED_FILTER
 from helix_cosim.control.strategies import (
     DEFAULT_REFERENCE_WIND_SPEED,
     DEFAULT_ROTOR_DIAMETER,
@@ -323,4 +324,4 @@ def filter_toml_tables(moment: FilterDesign, speed: FilterDesign) -> dict[str, d
             },
         }
 
-    return {"moment_filter": table(moment), "speed_filter": table(speed)}
+    return {MOMENT_FILTER: table(moment), SPEED_FILTER: table(speed)}

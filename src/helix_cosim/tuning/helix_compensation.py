@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from helix_cosim.contracts import FIT_TABLE, HELIX_COMPENSATION
 from helix_cosim.control.mbc import blade_azimuths
 from helix_cosim.control.strategies import HELIX_DIRECTIONS
 from helix_cosim.tuning.actuator_casadi import actuator_interval_function, substeps_per_sample
@@ -123,10 +124,10 @@ class HelixCompensation:
     def toml_tables(self, actuator_source: str = "") -> dict[str, dict]:
         c = self.case
         return {
-            "helix_compensation": {
+            HELIX_COMPENSATION: {
                 "azimuth_offset": self.azimuth_offset,
                 "amplitude_gain": self.amplitude_gain,
-                "fit": {
+                FIT_TABLE: {
                     "direction": c.direction,
                     "controller_step": c.controller_step,
                     "rotor_speed": c.rotor_speed,

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from helix_cosim.contracts import N_AZIMUTHAL, N_RADIAL
 from helix_cosim.turbine.actuator import ActuatorParameters, PitchActuator
 from helix_cosim.turbine.bem import DEFAULT_ELEMENTS, BEMRotor
 from helix_cosim.turbine.coupled import CoupledRotor, make_actuator_grid, mbc_pitch_at_azimuth
@@ -53,8 +54,8 @@ class TurbineConfig:
     shear_exponent: float = 0.0
     air_density: float = 1.225
     actuator: ActuatorParameters = field(default_factory=ActuatorParameters)
-    n_radial: int = 16
-    n_azimuthal: int = 32
+    n_radial: int = N_RADIAL
+    n_azimuthal: int = N_AZIMUTHAL
     aero_max_substep: float = 0.05
     n_elements: int = DEFAULT_ELEMENTS
 

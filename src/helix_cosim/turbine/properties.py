@@ -2,87 +2,31 @@
 
 Data live in the package (``helix_cosim/data/<name>/``) in the project's own format, read with
 importlib.resources; see ``data/dtu10mw/PROVENANCE.md``. Everything returned is in SI units with
-angles in radians.
+angles in radians. The scalars come through :mod:`helix_cosim.turbine.data` (the light reader of
+the same files, which the master uses).
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass
-from importlib import resources
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover - importlib.resources.abc is Python >= 3.11
-    from importlib.resources.abc import Traversable
+from helix_cosim.turbine.data import (
+    DEFAULT_TURBINE,
+    SCALARS,
+    available_turbines,
+    operating_curve_columns,
+    read_csv,
+    read_turbine_toml,
+    si_value,
+    turbine_dir,
+    turbine_scalars,
+)
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
-
-# Units accepted in turbine.toml -> (factor to SI, SI unit).
-_UNIT_TO_SI: dict[str, tuple[float, str]] = {
-    "deg": (math.pi / 180.0, "rad"),
-    "deg^2": ((math.pi / 180.0) ** 2, "rad^2"),
-    "deg/s": (math.pi / 180.0, "rad/s"),
-    "deg/s^2": (math.pi / 180.0, "rad/s^2"),
-    "rpm": (2.0 * math.pi / 60.0, "rad/s"),
-    "kW": (1.0e3, "W"),
-}
-
-# Field of TurbineProperties -> (toml section, toml key, SI unit after conversion).
-_SCALARS: dict[str, tuple[str, str, str]] = {
-    "n_blades": ("geometry", "n_blades", "-"),
-    "tip_radius": ("geometry", "tip_radius", "m"),
-    "root_radius": ("geometry", "root_radius", "m"),
-    "rotor_diameter": ("geometry", "rotor_diameter", "m"),
-    "hub_height": ("geometry", "hub_height", "m"),
-    "shaft_tilt": ("geometry", "shaft_tilt", "rad"),
-    "precone": ("geometry", "precone", "rad"),
-    "overhang": ("geometry", "overhang", "m"),
-    "drivetrain_inertia": ("mass_inertia", "drivetrain_inertia", "kg m^2"),
-    "rotor_inertia": ("mass_inertia", "rotor_inertia", "kg m^2"),
-    "generator_inertia": ("mass_inertia", "generator_inertia", "kg m^2"),
-    "gearbox_ratio": ("drivetrain", "gearbox_ratio", "-"),
-    "gearbox_efficiency": ("drivetrain", "gearbox_efficiency", "-"),
-    "generator_efficiency": ("drivetrain", "generator_efficiency", "-"),
-    "rated_power": ("operation", "rated_power", "W"),
-    "rated_aero_power": ("operation", "rated_aero_power", "W"),
-    "rated_rotor_speed": ("operation", "rated_rotor_speed", "rad/s"),
-    "min_rotor_speed": ("operation", "min_rotor_speed", "rad/s"),
-    "rated_wind_speed": ("operation", "rated_wind_speed", "m/s"),
-    "cut_in_wind_speed": ("operation", "cut_in_wind_speed", "m/s"),
-    "cut_out_wind_speed": ("operation", "cut_out_wind_speed", "m/s"),
-    "rated_generator_torque": ("operation", "rated_generator_torque", "N m"),
-    "max_generator_torque": ("operation", "max_generator_torque", "N m"),
-    "optimal_tsr": ("operation", "optimal_tsr", "-"),
-    "air_density": ("air", "air_density", "kg/m^3"),
-    "k_opt": ("controller", "k_opt", "N m/(rad/s)^2"),
-    "min_pitch": ("controller", "min_pitch", "rad"),
-    "max_pitch": ("controller", "max_pitch", "rad"),
-    "max_pitch_rate": ("controller", "max_pitch_rate", "rad/s"),
-    "pitch_kp": ("controller", "pitch_kp", "rad/(rad/s)"),
-    "pitch_ki": ("controller", "pitch_ki", "rad/rad"),
-    "pitch_gain_schedule_kk1": ("controller", "pitch_gain_schedule_kk1", "rad"),
-    "pitch_gain_schedule_kk2": ("controller", "pitch_gain_schedule_kk2", "rad^2"),
-    "power_error_kp": ("controller", "power_error_kp", "rad/W"),
-    "power_error_ki": ("controller", "power_error_ki", "rad/(W s)"),
-    "torque_kp": ("controller", "torque_kp", "N m/(rad/s)"),
-    "torque_ki": ("controller", "torque_ki", "N m/rad"),
-    "generator_speed_filter_frequency": ("controller", "generator_speed_filter_frequency", "Hz"),
-    "generator_speed_filter_damping": ("controller", "generator_speed_filter_damping", "-"),
-    "drivetrain_torsion_frequency": ("controller", "drivetrain_torsion_frequency", "Hz"),
-    "actuator_natural_frequency": ("pitch_actuator", "natural_frequency", "Hz"),
-    "actuator_damping_ratio": ("pitch_actuator", "damping_ratio", "-"),
-    "actuator_max_rate": ("pitch_actuator", "max_rate", "rad/s"),
-    "actuator_max_acceleration": ("pitch_actuator", "max_acceleration", "rad/s^2"),
-    "actuator_min_position": ("pitch_actuator", "min_position", "rad"),
-    "actuator_max_position": ("pitch_actuator", "max_position", "rad"),
-}
+__all__ = ["DEFAULT_TURBINE", "SCALARS", "available_turbines", "load_operating_curve",
+           "load_turbine", "operating_point"]
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -222,66 +166,18 @@ class TurbineProperties:
         raise ValueError(f"unknown polar {name!r}; available: {[p.name for p in self.polars]}")
 
 
-def available_turbines() -> list[str]:
-    """Names of the turbines shipped with the package (folders of data/ with a turbine.toml)."""
-    root = resources.files("helix_cosim").joinpath("data")
-    return sorted(
-        d.name for d in root.iterdir() if d.is_dir() and d.joinpath("turbine.toml").is_file()
-    )
-
-
-def _turbine_dir(name: str) -> Traversable:
-    names = available_turbines()
-    if name not in names:
-        raise ValueError(f"unknown turbine name {name!r}; available: {names}")
-    return resources.files("helix_cosim").joinpath("data", name)
-
-
-def _read_csv(path: Traversable) -> dict[str, list[str]]:
-    reader = csv.DictReader(io.StringIO(path.read_text(encoding="utf-8")))
-    cols: dict[str, list[str]] = {k: [] for k in reader.fieldnames or []}
-    for row in reader:
-        for k in cols:
-            cols[k].append(row[k])
-    return cols
-
-
-def _si_value(entry: dict, where: str, expected_unit: str) -> float:
-    """Value of a ``{value, unit, source}`` entry converted to ``expected_unit``."""
-    for key in ("value", "unit", "source"):
-        if key not in entry:
-            raise ValueError(f"turbine.toml entry {where} lacks the key {key!r}")
-    unit = entry["unit"]
-    factor, si_unit = _UNIT_TO_SI.get(unit, (1.0, unit))
-    if si_unit != expected_unit:
-        convertible = [u for u, v in _UNIT_TO_SI.items() if v[1] == expected_unit]
-        raise ValueError(
-            f"turbine.toml entry {where} has unit {unit!r}; expected {expected_unit!r}"
-            f" or one convertible to it {convertible}"
-        )
-    return float(entry["value"]) * factor
-
-
 def load_turbine(name: str = "dtu10mw") -> TurbineProperties:
     """Load the packaged turbine ``name`` (SI units, radians).
 
     Raises:
         ValueError: unknown name (the message lists the available ones) or malformed data.
     """
-    folder = _turbine_dir(name)
-    data = tomllib.loads(folder.joinpath("turbine.toml").read_text(encoding="utf-8"))
+    folder = turbine_dir(name)
+    data = read_turbine_toml(name)
     sources = dict(data.get("sources", {}))
-    values: dict[str, float] = {}
-    for field, (section, key, unit) in _SCALARS.items():
-        try:
-            entry = data[section][key]
-        except KeyError as exc:
-            raise ValueError(f"turbine.toml of {name!r} lacks [{section}] {key}") from exc
-        if entry["source"] not in sources:
-            raise ValueError(f"[{section}] {key}: source {entry['source']!r} not in [sources]")
-        values[field] = _si_value(entry, f"[{section}] {key}", unit)
+    values = dict(turbine_scalars(name))
 
-    cols = _read_csv(folder.joinpath("blade.csv"))
+    cols = read_csv(folder.joinpath("blade.csv"))
     blade = BladeGeometry(
         radius=_frozen([float(x) for x in cols["radius_m"]]),
         chord=_frozen([float(x) for x in cols["chord_m"]]),
@@ -292,14 +188,14 @@ def load_turbine(name: str = "dtu10mw") -> TurbineProperties:
 
     polars = []
     for af_name, entry in data["airfoils"].items():
-        pc = _read_csv(folder.joinpath("polars", f"{af_name}.csv"))
+        pc = read_csv(folder.joinpath("polars", f"{af_name}.csv"))
         alpha = np.radians([float(x) for x in pc["alpha_deg"]])
         if np.any(np.diff(alpha) <= 0):
             raise ValueError(f"polar {af_name!r}: alpha_deg must increase strictly")
         polars.append(
             Polar(
                 name=af_name,
-                relative_thickness=_si_value(entry, f"[airfoils] {af_name}", "-"),
+                relative_thickness=si_value(entry, f"[airfoils] {af_name}", "-"),
                 alpha=_frozen(alpha),
                 cl=_frozen([float(x) for x in pc["cl"]]),
                 cd=_frozen([float(x) for x in pc["cd"]]),
@@ -325,5 +221,16 @@ def load_operating_curve(name: str = "dtu10mw") -> dict[str, np.ndarray]:
     aero_power_kW_hs2, aero_thrust_kN_hs2 (HAWCStab2), power_kW_report, cp_report,
     thrust_kN_report, ct_report (DTU report). See PROVENANCE.md.
     """
-    cols = _read_csv(_turbine_dir(name).joinpath("operating_curve.csv"))
-    return {k: np.array([float(x) for x in v]) for k, v in cols.items()}
+    return {k: np.array(v) for k, v in operating_curve_columns(name).items()}
+
+
+def operating_point(wind_speed: float, name: str = DEFAULT_TURBINE) -> tuple[float, float]:
+    """(rotor speed [rad/s], blade pitch [rad]) of the reference operating curve (HAWCStab2
+    columns of ``operating_curve.csv``) at ``wind_speed`` [m/s], interpolated linearly: the
+    turbine FMU's initial state when the scenario gives none, so a run starts near its steady
+    state instead of spinning up for minutes."""
+    curve = load_operating_curve(name)
+    u = curve["wind_speed_mps"]
+    rpm = float(np.interp(wind_speed, u, curve["rotor_speed_rpm_hs2"]))
+    pitch = float(np.interp(wind_speed, u, curve["pitch_deg_hs2"]))
+    return rpm * 2.0 * math.pi / 60.0, math.radians(pitch)

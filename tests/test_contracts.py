@@ -1,0 +1,200 @@
+"""The contracts module (helix_cosim.contracts): light to import, and what both sides of each
+contract use agrees with it (controller FMUs, strategy builders, actuator grid, tuned-parameter
+files, turbine data)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helix_cosim import contracts
+from helix_cosim.control import strategies as control_strategies
+from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.cosim.scenario import load_parameter_file, scenario_from_dict
+from helix_cosim.fmi.build import RECIPES, adapter_class, controller_adapter_source
+from helix_cosim.fmi.controller_base import CONTRACT_INPUTS, CONTRACT_OUTPUTS
+from helix_cosim.turbine.data import SCALARS, operating_curve_columns, turbine_scalar
+from helix_cosim.turbine.model import TurbineConfig
+from helix_cosim.turbine.properties import load_turbine, operating_point
+
+HEAVY = ("numpy", "pythonfmu", "numba")
+
+
+def _modules_after_import(module: str, watch: tuple[str, ...]) -> list[str]:
+    """Which of ``watch`` a fresh interpreter has in sys.modules after ``import module``."""
+    code = (f"import sys, json; import {module}; "
+            f"print(json.dumps([m for m in {list(watch)!r} if m in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_contracts_import_only_the_standard_library() -> None:
+    assert _modules_after_import("helix_cosim.contracts", HEAVY) == []
+    assert _modules_after_import("helix_cosim.turbine.data", HEAVY) == []
+
+
+def test_the_master_imports_no_fmu_runtime_and_no_les() -> None:
+    """The master (runner, scenario loader) reads FMUs through fmpy: it must not load
+    pythonfmu, numba, the LES or the turbine physics to know a name or a default."""
+    loaded = _modules_after_import(
+        "helix_cosim.cosim.runner",
+        ("numba", "pythonfmu", "helix_cosim.flow", "helix_cosim.turbine.properties",
+         "helix_cosim.fmi.base"))
+    assert loaded == []
+
+
+def test_the_fmu_builder_does_not_import_the_scenario_loader() -> None:
+    assert _modules_after_import("helix_cosim.fmi.build", ("helix_cosim.cosim.scenario",)) == []
+
+
+# ------------------------------------------------------------------ controller contract
+def test_controller_fmus_declare_the_contract_names() -> None:
+    assert tuple(s.name for s in CONTRACT_INPUTS) == contracts.CONTROLLER_INPUTS
+    assert tuple(s.name for s in CONTRACT_OUTPUTS) == contracts.CONTROLLER_OUTPUTS
+    for alias, source in contracts.CONTROLLER_INPUT_ALIASES.items():
+        assert alias in contracts.CONTROLLER_INPUTS
+        turbine = adapter_class(RECIPES[0])
+        assert source in {s.name for s in turbine.variable_specs() if s.causality == "output"}
+
+
+def test_strategy_registry_and_builders_agree() -> None:
+    assert list(control_strategies.STRATEGIES) == list(contracts.STRATEGIES)
+    for name, entry in contracts.STRATEGIES.items():
+        assert control_strategies.STRATEGIES[name].allowed == entry.parameters, name
+
+
+@pytest.mark.parametrize("name", list(contracts.STRATEGIES))
+def test_each_registry_entry_gives_a_controller_fmu(name: str) -> None:
+    """The generated adapter of each strategy: class = model, the entry's description, the
+    contract, the strategy's parameters and extra outputs; a recipe for it is built by
+    default."""
+    entry = contracts.STRATEGIES[name]
+    recipe = next(r for r in RECIPES if r.model == entry.model)
+    assert recipe.role == "controller" and recipe.script == entry.script
+    cls = adapter_class(recipe)
+    assert cls.__name__ == entry.model and cls.strategy == name
+    assert cls.fmu_description == entry.description
+    specs = {s.name: s for s in cls.variable_specs()}
+    assert {*contracts.CONTROLLER_INPUTS, *contracts.CONTROLLER_OUTPUTS} <= set(specs)
+    for p in entry.parameters:
+        assert specs[p].causality == "parameter"
+    for o in entry.extra_outputs:
+        assert specs[o].causality == "output"
+    assert f"class {entry.model}(StrategyControllerFmu)" in controller_adapter_source(name)
+
+
+def test_an_unknown_strategy_is_named_with_the_known_ones() -> None:
+    with pytest.raises(ValueError, match="unknown strategy 'helixx'; allowed: greedy, sic"):
+        contracts.strategy_entry("helixx")
+
+
+# ------------------------------------------------------------------ actuator points
+def test_the_actuator_grid_is_the_turbine_models() -> None:
+    config = TurbineConfig()
+    assert (config.n_radial, config.n_azimuthal) == (contracts.N_RADIAL, contracts.N_AZIMUTHAL)
+    u, v, w = contracts.velocity_names("t1_")
+    assert len(u) == contracts.N_POINTS == 512
+    assert (u[0], w[-1]) == ("t1_point_u_0", "t1_point_w_511")
+    assert contracts.force_names()[2][3] == "point_fz_3"
+    assert contracts.split_flow_signal("t12_point_fx_4") == (12, "point_fx_4")
+    assert contracts.split_flow_signal("rotor_speed") is None
+    for name, expected in (("point_u_0", True), ("t3_point_fy_1", True), ("t3_x", False),
+                           ("thrust", False)):
+        assert contracts.is_point_signal(name) is expected
+
+
+# ------------------------------------------------------------------ tuned-parameter files
+def test_parameter_file_round_trip(tmp_path: Path) -> None:
+    """What the writer writes, the reader maps to FMU parameters: prefixes per section,
+    metadata sub-tables and text entries skipped, float values exact."""
+    path = contracts.write_parameter_file(tmp_path / "t.toml", {
+        contracts.PITCH_ACTUATOR: {"natural_frequency": 0.8, "dead_time": 0.05,
+                                   contracts.FIT_TABLE: {"rms_residual_deg": 0.01,
+                                                         "source": "x.csv"}},
+        contracts.MOMENT_FILTER: {"frequency": 1.0 / 3.0, "damping": 0.7},
+        contracts.HELIX_COMPENSATION: {"azimuth_offset": 0.1, "unit": "rad"},
+    }, header="a header", units={"pitch_actuator.natural_frequency": "Hz"})
+    text = path.read_text()
+    assert text.startswith("# a header") and "# Hz" in text
+    values = contracts.parameter_file_values(path)
+    assert values == {
+        "turbine": {"actuator_natural_frequency": 0.8, "actuator_dead_time": 0.05},
+        "controller": {"moment_filter_frequency": 1.0 / 3.0, "moment_filter_damping": 0.7,
+                       "azimuth_offset": 0.1},
+    }
+    assert load_parameter_file(path, "s.toml", "turbines[0].parameter_files[0]") == values
+
+
+def test_parameter_file_errors_name_file_and_key(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="unknown section"):
+        contracts.write_parameter_file(tmp_path / "w.toml", {"pitch_actuatr": {"x": 1.0}})
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[speed_filter]\nfrequency = [1, 2]\n')
+    with pytest.raises(contracts.ParameterFileError,
+                       match="bad.toml: speed_filter.frequency: must be a finite number"):
+        contracts.parameter_file_values(bad)
+    with pytest.raises(ScenarioError, match="s.toml: turbines\\[0\\].parameter_files\\[0\\]: "
+                       "parameter file .*does not exist"):
+        load_parameter_file(tmp_path / "none.toml", "s.toml", "turbines[0].parameter_files[0]")
+
+
+# ------------------------------------------------------------------ turbine data
+def test_the_light_accessor_gives_the_turbine_properties_values() -> None:
+    props = load_turbine()
+    for key in SCALARS:
+        assert turbine_scalar(key) == getattr(props, key), key
+    assert turbine_scalar("tip_radius") == 89.2 and turbine_scalar("rotor_diameter") == 178.3
+    with pytest.raises(KeyError, match="tip_radiu"):
+        turbine_scalar("tip_radiu")
+
+
+def test_the_controller_defaults_are_the_turbine_data() -> None:
+    """The controller's DTU 10 MW numbers come from turbine.toml; compared with the numbers
+    of the sources as the module held them before (Bak et al. 2013, DTU controller v9)."""
+    from helix_cosim.control import controller as c
+
+    assert c.DTU_GEARBOX_RATIO == 50.0 and c.DTU_K_OPT_LSS == 13013100.0
+    assert c.DTU_RATED_POWER == 10.0e6 and c.DTU_GENERATOR_EFFICIENCY == 0.94
+    assert c.DTU_MAX_TORQUE_LSS == 15.6e6 and c.DTU_MIN_ROTOR_SPEED == 0.628
+    assert c.DTU_KK1 == math.radians(11.4) and c.DTU_KK2 == 402.9 * math.radians(1.0) ** 2
+    assert (c.DTU_MIN_PITCH, c.DTU_MAX_PITCH) == (math.radians(-5.0), math.radians(90.0))
+    assert control_strategies.DEFAULT_ROTOR_DIAMETER == 178.3
+
+
+# ------------------------------------------------------------------ initial state
+def test_the_scenario_leaves_the_initial_state_to_the_turbine_fmu(tmp_path: Path) -> None:
+    """No given state: both flags set; a given rotor speed keeps its value and only the pitch
+    comes from the curve."""
+    raw = {"simulation": {"fmu_dir": str(tmp_path)}, "turbines": [
+        {"name": "A"}, {"name": "B", "turbine_parameters": {"initial_rotor_speed": 0.9}}]}
+    scenario = scenario_from_dict(raw, source="t")
+    a, b = scenario.unit("A_turbine").parameters, scenario.unit("B_turbine").parameters
+    assert a["initial_rotor_speed_from_curve"] == a["initial_pitch_from_curve"] == 1.0
+    assert "initial_rotor_speed" not in a and "initial_pitch" not in a
+    assert b["initial_rotor_speed"] == 0.9 and "initial_rotor_speed_from_curve" not in b
+    assert b["initial_pitch_from_curve"] == 1.0
+
+
+@pytest.mark.parametrize("wind", [9.0, 6.5, 14.0])
+def test_the_turbine_fmu_starts_on_its_operating_curve(wind: float) -> None:
+    """The turbine adapter with both flags starts at the curve's rotor speed and pitch at its
+    wind_speed input; the 9 m/s node is checked against the CSV's numbers directly."""
+    turbine = adapter_class(RECIPES[0])(instance_name="init", resources=None)
+    turbine._assign_values({"wind_speed": wind, "initial_rotor_speed_from_curve": 1.0,
+                            "initial_pitch_from_curve": 1.0, "initial_rotor_speed": 0.3})
+    state = turbine._initial_state()
+    omega, pitch = operating_point(wind)
+    assert state == {"initial_rotor_speed": omega, "initial_pitch": pitch}
+    if wind == 9.0:
+        curve = operating_curve_columns()
+        k = curve["wind_speed_mps"].index(9.0)
+        assert omega == curve["rotor_speed_rpm_hs2"][k] * 2.0 * math.pi / 60.0
+        assert pitch == math.radians(curve["pitch_deg_hs2"][k])
+    turbine._assign_values({"initial_rotor_speed_from_curve": 0.0})
+    assert turbine._initial_state()["initial_rotor_speed"] == 0.3
