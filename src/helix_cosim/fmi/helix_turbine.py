@@ -68,9 +68,6 @@ def _turbine_variables() -> list[VariableSpec]:
         v("initial_rotor_speed", "parameter", "rad/s", "rotor speed at t = 0", 0.3),
         v("initial_pitch", "parameter", "rad", "blade pitch at t = 0", 0.0),
         v("initial_azimuth", "parameter", "rad", "blade-1 azimuth at t = 0", 0.0),
-        *(v(flag, "parameter", "1", f"1 = {state} from the operating curve at the wind_speed "
-            f"input (data/dtu10mw/operating_curve.csv), 0 = the parameter {state}", 0.0)
-          for state, flag in INITIAL_STATE_FROM_CURVE.items()),
         v("aero_max_substep", "parameter", "s", "aerodynamics re-evaluated at least this often",
           0.05),
     ]
@@ -93,6 +90,10 @@ def _turbine_variables() -> list[VariableSpec]:
           "the build)", float(N_AZIMUTHAL)),
     ]
     specs += point_specs("", "input", "output", "(coupled mode)")
+    # last, so that the value references of the variables above stay those of earlier builds
+    specs += [v(flag, "parameter", "1", f"1 = {state} from the operating curve at the "
+                f"wind_speed input (data/dtu10mw/operating_curve.csv), 0 = the parameter "
+                f"{state}", 0.0) for state, flag in INITIAL_STATE_FROM_CURVE.items()]
     return specs
 
 
