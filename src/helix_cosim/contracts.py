@@ -132,15 +132,6 @@ INITIAL_STATE_FROM_CURVE: Mapping[str, str] = {
 }
 
 
-def inflow_mode_name(value: float) -> str:
-    """The mode of an ``inflow_mode`` value (ValueError naming the allowed values)."""
-    mode = int(round(float(value)))
-    if mode not in INFLOW_MODES or mode != float(value):
-        raise ValueError(f"{INFLOW_MODE} = {value}: allowed "
-                         f"{', '.join(f'{k} ({n})' for k, n in INFLOW_MODES.items())}")
-    return INFLOW_MODES[mode]
-
-
 # --------------------------------------------------------------------- flow FMU
 def flow_model(n_turbines: int) -> str:
     """Model (class and FMU) name of the flow FMU of ``n_turbines``: ``HelixFlow<n>T``."""

@@ -41,7 +41,7 @@ def _check_keys(data: dict, cls: type, where: str) -> None:
 #: nominal diameter (178.3 m / 2 = 89.15 m), not the turbine data's TipRad of 89.2 m (the data
 #: note the 0.05 m between the two sources). The flow FMU does not use it: it passes the turbine
 #: data's 89.2 m, the radius of the turbine FMU's actuator points. Flow configurations used
-#: alone (the flow tests, ``helix-cosim convergence``) keep it until the study running on the
+#: alone (the flow tests) and the convergence analysis keep it until the study running on the
 #: present model is complete, because 89.2 m changes their results (docs/flow.md, "Rotor
 #: radius").
 DEFAULT_TIP_RADIUS = 0.5 * turbine_scalar("rotor_diameter")
