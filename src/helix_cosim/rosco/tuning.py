@@ -38,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from helix_cosim.turbine.properties import _turbine_dir, load_turbine
+from helix_cosim.turbine.data import turbine_dir
+from helix_cosim.turbine.properties import load_turbine
 
 #: ROSCO toolbox controller flags of the baseline controller (schema names)
 CONTROLLER_CHOICES: dict[str, Any] = {
@@ -79,7 +80,7 @@ def rosco_version() -> str:
 def read_surface(turbine: str = "dtu10mw") -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """The Cp/Ct/Cq surface of ``turbine``: (pitch [rad], TSR [-], {"cp","ct","cq": [TSR,
     pitch] tables})."""
-    text = _turbine_dir(turbine).joinpath("cp_ct_cq_surface.csv").read_text()
+    text = turbine_dir(turbine).joinpath("cp_ct_cq_surface.csv").read_text()
     rows = list(csv.DictReader(io.StringIO(text)))
     tsr = np.unique([float(r["tsr"]) for r in rows])
     pitch_deg = np.unique([float(r["pitch_deg"]) for r in rows])
