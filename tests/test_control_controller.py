@@ -235,7 +235,8 @@ def test_changing_dt_keeps_running():
 def test_config_from_dict_and_turbine():
     cfg = ControllerConfig.from_dict({"gearbox_ratio": 1, "max_torque": 15.6e6})
     assert cfg.gearbox_ratio == 1.0 and isinstance(cfg.gearbox_ratio, float)
-    with pytest.raises(ValueError, match=r"unknown ControllerConfig key\(s\) \['gain'\]"):
+    with pytest.raises(ValueError,
+                       match=r"unknown ControllerConfig key 'gain'; allowed keys: gearbox_ratio"):
         ControllerConfig.from_dict({"gain": 1.0})
     assert ControllerConfig.from_turbine(None) == ControllerConfig()
     assert ControllerConfig.from_turbine({"rated_power": 5e6, "hub_height": 90}).rated_power == 5e6

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from helix_cosim.config import described, from_dict
 from helix_cosim.control.filters import LowPassSecondOrder
 from helix_cosim.control.mbc import N_BLADES, mbc_forward, mbc_inverse
 from helix_cosim.control.pitch_regulator import CollectivePitchRegulator
@@ -102,26 +103,66 @@ class ControllerConfig:
     HSS] (15.6e6 N m on the LSS / 50).
     """
 
-    gearbox_ratio: float = DTU_GEARBOX_RATIO
-    k_opt_lss: float = DTU_K_OPT_LSS
-    rated_power: float = DTU_RATED_POWER
-    generator_efficiency: float = DTU_GENERATOR_EFFICIENCY
-    rated_generator_speed: float = DTU_RATED_GENERATOR_SPEED
-    min_rotor_speed: float = DTU_MIN_ROTOR_SPEED
-    fine_pitch: float = 0.0
-    min_pitch: float = DTU_MIN_PITCH
-    max_pitch: float = DTU_MAX_PITCH
-    pitch_kp: float = DTU_PITCH_KP
-    pitch_ki: float = DTU_PITCH_KI
-    gain_schedule_kk1: float = DTU_KK1
-    gain_schedule_kk2: float = DTU_KK2
-    torque_kp: float = DTU_TORQUE_KP_LSS
-    torque_ki: float = DTU_TORQUE_KI_LSS
-    moment_filter_frequency: float = DEFAULT_MOMENT_FILTER_FREQUENCY
-    moment_filter_damping: float = DEFAULT_MOMENT_FILTER_DAMPING
-    speed_filter_frequency: float = DTU_SPEED_FILTER_FREQUENCY
-    speed_filter_damping: float = DTU_SPEED_FILTER_DAMPING
-    max_torque: float = DTU_MAX_TORQUE_LSS / DTU_GEARBOX_RATIO
+    gearbox_ratio: float = described(
+        DTU_GEARBOX_RATIO, unit="1",
+        description="gearbox ratio")
+    k_opt_lss: float = described(
+        DTU_K_OPT_LSS, unit="N.m.s2/rad2",
+        description="region-2 torque gain K on the low-speed shaft")
+    rated_power: float = described(
+        DTU_RATED_POWER, unit="W",
+        description="rated electrical power")
+    generator_efficiency: float = described(
+        DTU_GENERATOR_EFFICIENCY, unit="1",
+        description="generator efficiency used by the torque law")
+    rated_generator_speed: float = described(
+        DTU_RATED_GENERATOR_SPEED, unit="rad/s",
+        description="rated generator speed")
+    min_rotor_speed: float = described(
+        DTU_MIN_ROTOR_SPEED, unit="rad/s",
+        description="minimum rotor speed (region 1.5)")
+    fine_pitch: float = described(
+        0.0, unit="rad",
+        description="fine pitch (below rated)")
+    min_pitch: float = described(
+        DTU_MIN_PITCH, unit="rad",
+        description="lowest pitch command")
+    max_pitch: float = described(
+        DTU_MAX_PITCH, unit="rad",
+        description="highest pitch command")
+    pitch_kp: float = described(
+        DTU_PITCH_KP, unit="s",
+        description="pitch PI proportional gain, rad per rad/s of LSS speed error")
+    pitch_ki: float = described(
+        DTU_PITCH_KI, unit="1",
+        description="pitch PI integral gain, rad per rad of integrated LSS speed error")
+    gain_schedule_kk1: float = described(
+        DTU_KK1, unit="rad",
+        description="pitch gain schedule KK1")
+    gain_schedule_kk2: float = described(
+        DTU_KK2, unit="rad2",
+        description="pitch gain schedule KK2")
+    torque_kp: float = described(
+        DTU_TORQUE_KP_LSS, unit="N.m.s/rad",
+        description="region-1.5 torque PI proportional gain (LSS)")
+    torque_ki: float = described(
+        DTU_TORQUE_KI_LSS, unit="N.m/rad",
+        description="region-1.5 torque PI integral gain (LSS)")
+    moment_filter_frequency: float = described(
+        DEFAULT_MOMENT_FILTER_FREQUENCY, unit="Hz",
+        description="corner frequency of the MBC moment low-pass")
+    moment_filter_damping: float = described(
+        DEFAULT_MOMENT_FILTER_DAMPING, unit="1",
+        description="damping ratio of the MBC moment low-pass")
+    speed_filter_frequency: float = described(
+        DTU_SPEED_FILTER_FREQUENCY, unit="Hz",
+        description="corner frequency of the generator-speed low-pass")
+    speed_filter_damping: float = described(
+        DTU_SPEED_FILTER_DAMPING, unit="1",
+        description="damping ratio of the generator-speed low-pass")
+    max_torque: float = described(
+        DTU_MAX_TORQUE_LSS / DTU_GEARBOX_RATIO, unit="N.m",
+        description="maximum generator torque (HSS)")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -159,12 +200,7 @@ class ControllerConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ControllerConfig:
         """Config from a mapping of field names to SI values; unknown keys raise ValueError."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ValueError(
-                f"unknown ControllerConfig key(s) {unknown}; allowed: {list(cls.field_names())}"
-            )
-        return cls(**dict(values))
+        return from_dict(cls, values, "ControllerConfig")
 
     @classmethod
     def from_turbine(cls, props: Any = None) -> ControllerConfig:

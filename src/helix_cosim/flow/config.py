@@ -1,15 +1,17 @@
 """Configuration of the flow model (``FlowConfig``), built from a plain dict.
 
 Every dict level rejects unknown keys with a ValueError that names the key and lists the
-allowed ones. Units: SI (m, s, m/s, kg/m^3).
+allowed ones (:func:`helix_cosim.config.from_dict`). Units: SI (m, s, m/s, kg/m^3).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from helix_cosim.config import check_keys, described, from_dict
 
 from .fringe import FringeSettings
 from .grid import Grid, WakeGridSpec
@@ -25,15 +27,6 @@ INFLOW_KINDS = ("uniform", "turbulent")
 EXPECTED_SPEED_FACTOR = 1.5
 
 
-def _check_keys(data: dict, cls: type, where: str) -> None:
-    if not isinstance(data, dict):
-        raise ValueError(f"{where} must be a dict, got {type(data).__name__}")
-    allowed = [f.name for f in fields(cls)]
-    for key in data:
-        if key not in allowed:
-            raise ValueError(f"unknown {where} key {key!r}; allowed keys: {', '.join(allowed)}")
-
-
 @dataclass(frozen=True)
 class TurbineSpec:
     """Rotor placement and actuator grid of one turbine (DTU 10 MW defaults).
@@ -44,8 +37,8 @@ class TurbineSpec:
         root_radius, tip_radius: annuli span [m].
     """
 
-    x: float
-    y: float
+    x: float = described(unit="m", description="hub position x")
+    y: float = described(unit="m", description="hub position y")
     z: float | None = None
     n_radial: int = 16
     n_azimuthal: int = 32
@@ -54,11 +47,7 @@ class TurbineSpec:
 
     @classmethod
     def from_dict(cls, data: dict) -> TurbineSpec:
-        _check_keys(data, cls, "turbine")
-        for key in ("x", "y"):
-            if key not in data:
-                raise ValueError(f"turbine needs key {key!r} (hub position in m)")
-        return cls(**data)
+        return from_dict(cls, data, "turbine")
 
     @property
     def diameter(self) -> float:
@@ -81,8 +70,7 @@ class ProbeSpec:
 
     @classmethod
     def from_dict(cls, data: dict) -> ProbeSpec:
-        _check_keys(data, cls, "probe")
-        return cls(**data)
+        return from_dict(cls, data, "probe")
 
     @property
     def label(self) -> str:
@@ -290,8 +278,7 @@ class FlowConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> FlowConfig:
         """Build from a (possibly nested) dict; unknown keys raise ValueError."""
-        _check_keys(data, cls, "flow config")
-        kwargs = dict(data)
+        kwargs = check_keys(cls, data, "flow config")
         if "turbines" in kwargs:
             kwargs["turbines"] = tuple(
                 t if isinstance(t, TurbineSpec) else TurbineSpec.from_dict(t)
@@ -309,10 +296,9 @@ class FlowConfig:
             kwargs["probes"] = tuple(
                 p if isinstance(p, ProbeSpec) else ProbeSpec.from_dict(p) for p in kwargs["probes"]
             )
-        if "output" in kwargs and isinstance(kwargs["output"], dict):
-            _check_keys(kwargs["output"], OutputSettings, "output")
-            kwargs["output"] = OutputSettings(**kwargs["output"])
-        if "fringe" in kwargs and isinstance(kwargs["fringe"], dict):
-            _check_keys(kwargs["fringe"], FringeSettings, "fringe")
-            kwargs["fringe"] = FringeSettings(**kwargs["fringe"])
+        if "output" in kwargs and not isinstance(kwargs["output"], OutputSettings):
+            kwargs["output"] = from_dict(OutputSettings, kwargs["output"], "output")
+        if "fringe" in kwargs and not isinstance(kwargs["fringe"], FringeSettings):
+            kwargs["fringe"] = from_dict(FringeSettings, kwargs["fringe"], "fringe")
         return cls(**kwargs)
+

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from helix_cosim.config import from_dict
+
 #: Largest prime factor allowed for the periodic sizes nx (and a uniform ny) so that the
 #: FFTs stay fast.
 _MAX_FFT_PRIME = 7
@@ -40,6 +42,8 @@ MAX_STRETCH_RATIO = 1.10
 DEFAULT_STRETCH_RATIO = 1.06
 #: Relative tolerance on "uniform" spacing.
 _UNIFORM_RTOL = 1e-9
+#: the keys of a uniform grid's table (the edges of a stretched one are built, never given)
+UNIFORM_GRID_KEYS = ("nx", "ny", "nz", "dx", "dy", "dz")
 
 
 def _largest_prime_factor(n: int) -> int:
@@ -193,11 +197,7 @@ class Grid:
     @classmethod
     def from_dict(cls, data: dict) -> Grid:
         """Build from a dict with keys among nx, ny, nz, dx, dy, dz (unknown keys: ValueError)."""
-        allowed = ("nx", "ny", "nz", "dx", "dy", "dz")
-        for key in data:
-            if key not in allowed:
-                raise ValueError(f"unknown grid key {key!r}; allowed keys: {', '.join(allowed)}")
-        return cls(**data)
+        return from_dict(cls, data, "grid", keys=UNIFORM_GRID_KEYS)
 
     @classmethod
     def stretched(
@@ -475,14 +475,8 @@ class WakeGridSpec:
     @classmethod
     def from_dict(cls, data: dict) -> WakeGridSpec:
         """From a dict with ``cell`` and optional other attributes (unknown keys refused)."""
-        allowed = [f for f in cls.__dataclass_fields__]
-        for key in data:
-            if key not in allowed:
-                raise ValueError(
-                    f"unknown grid key {key!r} of a stretched grid; allowed keys: "
-                    f"{', '.join(allowed)} (or nx, ny, nz, dx, dy, dz for a uniform grid)"
-                )
-        spec = cls(**data)
+        spec = from_dict(cls, data, "grid", qualifier=" of a stretched grid",
+                         hint=f" (or {', '.join(UNIFORM_GRID_KEYS)} for a uniform grid)")
         for key in ("cell", "lx", "ly", "lz", "max_cell"):
             value = getattr(spec, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):

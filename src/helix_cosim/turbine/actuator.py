@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
+from helix_cosim.config import check_keys, described
 from helix_cosim.jit import EXACT
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -66,14 +67,20 @@ class ActuatorParameters:
         max_substep: largest internal integration step [s].
     """
 
-    natural_frequency: float = 1.0  # Hz (DTU HAWC2 servo_with_limits)
-    damping_ratio: float = 0.7
-    max_rate: float = math.radians(10)  # rad/s
-    max_acceleration: float = math.radians(15)  # rad/s^2
-    min_position: float = math.radians(-5)  # rad
-    max_position: float = math.radians(90)  # rad
-    dead_time: float = 0.0  # s
-    max_substep: float = 0.005  # s
+    # (DTU HAWC2 servo_with_limits); unit and description: the FMU parameters actuator_<name>
+    natural_frequency: float = described(1.0, unit="Hz",
+                                         description="pitch actuator natural frequency")
+    damping_ratio: float = described(0.7, unit="1", description="pitch actuator damping ratio")
+    max_rate: float = described(math.radians(10), unit="rad/s", description="pitch rate limit")
+    max_acceleration: float = described(math.radians(15), unit="rad/s2",
+                                        description="pitch acceleration limit")
+    min_position: float = described(math.radians(-5), unit="rad",
+                                    description="lower pitch stop")
+    max_position: float = described(math.radians(90), unit="rad",
+                                    description="upper pitch stop")
+    dead_time: float = described(0.0, unit="s", description="pitch actuator dead time")
+    max_substep: float = described(0.005, unit="s",
+                                   description="largest internal actuator integration step")
 
     def __post_init__(self) -> None:
         positive = ("natural_frequency", "max_rate", "max_acceleration", "max_substep")
@@ -113,14 +120,8 @@ class ActuatorParameters:
         Raises:
             ValueError: for an unknown key (the message names it and lists the allowed keys).
         """
-        allowed = cls.allowed_keys()
-        unknown = [k for k in d if k not in allowed]
-        if unknown:
-            raise ValueError(
-                f"unknown actuator parameter key(s) {unknown}; allowed keys: {list(allowed)}"
-            )
-        values = {}
-        for k, v in d.items():
+        values = check_keys(cls, d, "actuator parameter")
+        for k, v in values.items():
             try:
                 values[k] = float(v)
             except (TypeError, ValueError) as exc:
