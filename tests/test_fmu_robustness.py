@@ -109,12 +109,22 @@ for name in scenarios:
         s.freeInstance()
         s = new(name, init=False)
         s.enterInitializationMode()
-        s.setReal([VR["inflow_mode" if "inflow_mode" in VR else "gearbox_ratio"]], [0.0 if
-                  "gearbox_ratio" in VR else 7.0])
+        # a negative wind (turbine) or gear ratio (controller) fails in the physics
+        s.setReal([VR["gearbox_ratio" if "gearbox_ratio" in VR else "wind_speed"]], [0.0 if
+                  "gearbox_ratio" in VR else -5.0])
         call(rec, "failed", s.exitInitializationMode)
         call(rec, "refused", s.doStep, 0.0, 0.05)
         call(rec, "get", s.getReal, speed)
         call(rec, "terminate", s.terminate)
+    elif name == "enumeration" and "inflow_mode" in VR:
+        mode = VR["inflow_mode"]
+        call(rec, "refused", s.setInteger, [mode], [7])
+        call(rec, "refused_real", s.setReal, [mode], [0.5])
+        call(rec, "refused_constant", s.setInteger, [VR["n_radial"]], [8])
+        call(rec, "constant", s.getInteger, [VR["n_radial"], VR["n_azimuthal"]])
+        call(rec, "mode", s.getInteger, [mode])
+        call(rec, "after", s.doStep, 0.0, 0.05)
+        call(rec, "get", s.getReal, speed)
     elif name == "freed_state":
         call(rec, "first", s.doStep, 0.0, 0.05)
         state = s.getFMUstate()
@@ -136,7 +146,7 @@ print(json.dumps({"results": OUT, "messages": MESSAGES}))
 
 SCENARIOS = ("before_init", "zero_step", "nan_step", "negative_step", "huge_step", "nan_time",
              "nan_input", "bad_reference", "backwards", "after_terminate", "physics_failure",
-             "freed_state")
+             "freed_state", "enumeration")
 FMI_OK, FMI_ERROR, FMI_FATAL = 0, 3, 4
 
 
@@ -233,3 +243,19 @@ def test_messages_are_printf_safe() -> None:
     fmu = HelixControllerGreedy(instance_name="fmt", resources=None)
     fmu.log("rated at 100 % of %s")
     assert fmu.log_queue[-1].msg == "rated at 100 %% of %%s"
+
+
+def test_enumeration_and_constants_take_only_their_values(probe: tuple[str, dict]) -> None:
+    """inflow_mode is an Enumeration: an item value outside {0, 1} is refused with a logged
+    error naming the items, a Real (0.5) cannot be set at all; the actuator-grid size is a
+    constant of the build: readable, never set. The instance goes on in bem mode."""
+    model, out = probe
+    if model != "HelixTurbine":
+        pytest.skip("the controller FMU has no Integer variables")
+    rec = out["results"]["enumeration"]
+    reasons = _reasons(out, "enumeration")
+    assert _refused(rec["refused"]) and "allowed 0 (bem), 1 (coupled)" in reasons
+    assert _refused(rec["refused_real"]) and "(inflow_mode) is not a Real" in reasons
+    assert _refused(rec["refused_constant"]) and "n_radial is a constant" in reasons
+    assert rec["constant"]["value"] == [16, 32] and rec["mode"]["value"] == [0]
+    assert rec["after"]["status"] == FMI_OK and rec["get"]["value"]

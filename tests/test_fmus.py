@@ -120,7 +120,8 @@ def test_turbine_fmu_coupled_mode_point_interface(fmu_dir: Path) -> None:
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="coupled")
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
-    slave.setReal([vr["inflow_mode"], vr["initial_rotor_speed"]], [1.0, 0.75])
+    slave.setInteger([vr["inflow_mode"]], [1])  # an Enumeration: set as an Integer
+    slave.setReal([vr["initial_rotor_speed"]], [0.75])
     slave.enterInitializationMode()
     # a uniform 6 m/s axial velocity at every point (as if induced from 9 m/s)
     slave.setReal([vr[f"point_u_{k}"] for k in range(n)], [6.0] * n)

@@ -53,7 +53,13 @@ def _lines(variables: list[object]) -> list[VariableLine]:
     for v in variables:
         name, causality = str(v.name), str(v.causality)
         start = "" if v.start is None else str(v.start)
-        line = VariableLine(name, causality, start, _unit(v), str(v.description or ""))
+        text = str(v.description or "")
+        if v.type == "Enumeration" and v.declaredType is not None:
+            items = ", ".join(f"{i.value} {i.name}" for i in v.declaredType.items)
+            text += f" (Enumeration {v.declaredType.name}: {items})"
+        elif v.type == "Integer":
+            text += " (Integer)"
+        line = VariableLine(name, causality, start, _unit(v), text)
         m = _NUMBERED.match(name)
         if m and out:
             prev = out[-1]
@@ -91,7 +97,8 @@ def describe(path: Path) -> str:
         text.append(f"default experiment: start {de.startTime}, stop {de.stopTime}, "
                     f"step {de.stepSize} s")
     for causality, title in (("parameter", "Parameters (name = start [unit]: description)"),
-                             ("input", "Inputs"), ("output", "Outputs")):
+                             ("local", "Constants of the build"), ("input", "Inputs"),
+                             ("output", "Outputs")):
         group = [x for x in lines if x.causality == causality]
         if not group:
             continue

@@ -28,6 +28,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Integer,
     fmi2Real,
     fmi2ValueReference,
 )
@@ -82,6 +83,17 @@ class VariableInfo:
     unit: str
     description: str
     start: Any
+    #: an Enumeration's items: value -> name (empty for other types)
+    items: dict[int, str] = field(default_factory=dict)
+    display_unit: str = ""
+
+    def allowed_items(self) -> str:
+        """The items as "0 (bem), 1 (coupled)" (for error messages)."""
+        return ", ".join(f"{k} ({n})" for k, n in sorted(self.items.items()))
+
+
+#: FMI types set with fmi2SetInteger (an FMI 2.0 Enumeration is one)
+INTEGER_TYPES = ("Integer", "Enumeration")
 
 
 @dataclass
@@ -119,11 +131,14 @@ def read_fmu_info(path: Path, source: str, key: str) -> FmuInfo:
         raise ScenarioError(source, key, f"{str(path)!r} has no co-simulation interface")
     variables = {}
     for v in md.modelVariables:
+        items = ({int(i.value): i.name for i in v.declaredType.items}
+                 if v.type == "Enumeration" and v.declaredType is not None else {})
         variables[v.name] = VariableInfo(
             name=v.name, value_reference=v.valueReference, causality=v.causality,
             variability=v.variability, type=v.type,
             unit=(v.unit or (v.declaredType.unit if v.declaredType is not None else "") or ""),
-            description=v.description or "", start=v.start,
+            description=v.description or "", start=v.start, items=items,
+            display_unit=v.displayUnit or "",
         )
     return FmuInfo(path=path, model_identifier=md.coSimulation.modelIdentifier,
                    model_name=md.modelName, guid=md.guid, variables=variables,
@@ -212,6 +227,23 @@ class FmuUnit:
         batch = RealBatch(vrs)
         batch.values[:] = np.asarray(values, dtype=float)
         self.set_batch(batch)
+
+    def set_start_values(self, names: list[str], values: list[float]) -> None:
+        """Set parameters and constant inputs by name, each through the setter of its FMI
+        type: Reals in one fmi2SetReal, Integers and Enumerations in one fmi2SetInteger (the
+        wiring has checked that their values are whole numbers)."""
+        reals = [(n, v) for n, v in zip(names, values, strict=True)
+                 if self.info.variables[n].type not in INTEGER_TYPES]
+        integers = [(n, v) for n, v in zip(names, values, strict=True)
+                    if self.info.variables[n].type in INTEGER_TYPES]
+        if reals:
+            self.set_reals(self.vrs([n for n, _ in reals]), [v for _, v in reals])
+        if integers:
+            vrs = self.vrs([n for n, _ in integers])
+            c_vrs = (fmi2ValueReference * len(vrs))(*vrs)
+            c_values = (fmi2Integer * len(vrs))(*(int(round(v)) for _, v in integers))
+            slave = self.slave
+            slave.fmi2SetInteger(slave.component, c_vrs, len(vrs), c_values)
 
     def get_reals(self, vrs: list[int]) -> np.ndarray:
         """The Real variables ``vrs`` (a new float64 array; one fmi2GetReal)."""

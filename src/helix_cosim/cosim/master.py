@@ -194,7 +194,7 @@ class Master:
         for w, u in zip(self.system.units, self.units, strict=False):
             names = list(w.spec.parameters) + list(w.constants)
             values = list(w.spec.parameters.values()) + list(w.constants.values())
-            self._call(u, "setting parameters", u.set_reals, u.vrs(names), values)
+            self._call(u, "setting parameters", u.set_start_values, names, values)
             self._call(u, "enterInitializationMode", u.slave.enterInitializationMode)
         # initial-value propagation: outputs may depend on inputs (turbine <-> controller)
         self._init_mode = True

@@ -193,7 +193,8 @@ INTEGER_PARAMETERS: dict[str, dict[str, tuple[int, int | None]]] = {
     # nx, ny, nz = 0: not the uniform grid (the flow FMU's default stretched wake grid)
     "flow": {"nx": (0, None), "ny": (0, None), "nz": (0, None), "seed": (0, 2**32 - 1),
              "precision": (0, 1), "inflow_kind": (0, 1)},
-    "turbine": {"inflow_mode": (0, 1), "n_radial": (1, None), "n_azimuthal": (1, None)},
+    # (the turbine FMU's n_radial and n_azimuthal are constants of the build, not parameters)
+    "turbine": {"inflow_mode": (0, 1)},
 }
 
 

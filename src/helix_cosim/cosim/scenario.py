@@ -42,6 +42,8 @@ STRATEGY_FMUS = {
     "helix_closed_loop": "HelixControllerHelixClosedLoop.fmu",
 }
 TURBINE_FMU = "HelixTurbine.fmu"
+#: the turbine of a scenario without a [flow] table: no actuator-point variables
+TURBINE_BEM_FMU = "HelixTurbineBem.fmu"
 
 
 def flow_fmu_name(n_turbines: int) -> str:
@@ -574,7 +576,9 @@ def scenario_from_dict(
         turb_fmu = (_resolve(base_dir, _path(source, f"{key}.turbine_fmu", t_raw["turbine_fmu"]))
                     if "turbine_fmu" in t_raw else
                     _resolve(sim.fmu_dir, _path(source, "template.turbine.fmu",
-                                                role_templates["turbine"].get("fmu", TURBINE_FMU))))
+                                                role_templates["turbine"].get(
+                                                    "fmu", TURBINE_FMU if flow_raw is not None
+                                                    else TURBINE_BEM_FMU))))
         position_given = "position" in t_raw
         pos = t_raw.get("position", [0.0, 0.0, 0.0])
         if not (isinstance(pos, list) and len(pos) == 3):

@@ -55,7 +55,10 @@ _NS = (
     'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
     'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"'
 )
-_SSV_TYPES = {"Integer": "Integer", "Boolean": "Boolean", "String": "String"}
+#: SSV/SSC element of an FMI type (an Enumeration is bound as its Integer value, what
+#: fmi2SetInteger sets; ssv:Enumeration would carry the item name, which not every reader maps)
+_SSV_TYPES = {"Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
+              "String": "String"}
 
 
 def write_ssd(system: System, folder: Path) -> Path:

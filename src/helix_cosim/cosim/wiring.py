@@ -22,7 +22,7 @@ import re
 from dataclasses import dataclass, field
 
 from helix_cosim.cosim.errors import ScenarioError
-from helix_cosim.cosim.fmu_unit import FmuInfo, read_fmu_info
+from helix_cosim.cosim.fmu_unit import INTEGER_TYPES, FmuInfo, VariableInfo, read_fmu_info
 from helix_cosim.cosim.plausibility import MAX_RECORD_BYTES, check_spacing, summarise_names
 from helix_cosim.cosim.scenario import DEFAULT_RECORD, ConnectionSpec, Scenario, UnitSpec
 
@@ -145,6 +145,21 @@ def _flow_value(flow: UnitSpec, info: FmuInfo, name: str) -> float | None:
     return None if var is None or var.start is None else float(var.start)
 
 
+def _check_parameter_type(source: str, key: str, var: VariableInfo, value: float,
+                          fmu: str) -> None:
+    """An Integer or Enumeration parameter takes a whole number (an Enumeration one of its
+    items): 0.5 is refused here, before any FMU runs, rather than rounded."""
+    if var.type not in INTEGER_TYPES:
+        return
+    if not float(value).is_integer():
+        raise ScenarioError(source, key, f"= {value!r}: {var.name} is an {var.type} of {fmu}, "
+                            "it takes a whole number"
+                            + (f" (allowed {var.allowed_items()})" if var.items else ""))
+    if var.items and int(value) not in var.items:
+        raise ScenarioError(source, key, f"= {value!r}: not an item of {var.name} in {fmu}; "
+                            f"allowed {var.allowed_items()}")
+
+
 def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
     """Turbines of a flow unit stand at least one rotor diameter apart (positions as the flow
     sees them: given or the FMU's default layout)."""
@@ -218,6 +233,8 @@ def build_system(scenario: Scenario) -> System:
                 raise ScenarioError(src, f"{u.key} {u.role} parameter {p!r}",
                                     f"is a {info.variables[p].causality} of {info.path.name}, "
                                     "not a parameter")
+            _check_parameter_type(src, f"{u.key} {u.role} parameter {p!r}",
+                                  info.variables[p], u.parameters[p], info.path.name)
 
     explicit = list(scenario.connections)
     units_by_name = {u.name: u for u in scenario.units}

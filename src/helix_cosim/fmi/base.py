@@ -52,14 +52,22 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import (
+    DefaultExperiment,
+    Fmi2Causality,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+    String,
+)
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from helix_cosim import __version__
 from helix_cosim.fmi import fmu_state
 from helix_cosim.fmi.native import guard_library_exit
 
-CAUSALITIES = ("parameter", "input", "output")
+CAUSALITIES = ("parameter", "input", "output", "local")
 
 #: Extra references to the globals of every module that defines an FMU class. pythonfmu 0.7's
 #: native loader (findClass in its PySlaveInstance) re-executes the adapter module in that
@@ -113,28 +121,49 @@ class Phase(Enum):
     FAILED = "failed"
 
 
+#: kinds of variable an adapter declares and the FMI 2.0 type each is declared as
+KINDS = {"real": "Real", "integer": "Integer", "enumeration": "Enumeration", "string": "String"}
+
+
 @dataclass(frozen=True)
 class VariableSpec:
-    """One FMI Real variable of an adapter.
+    """One FMI variable of an adapter.
 
     ``unit`` is an SI unit string ("rad", "rad/s", "N.m", "W", "N", "m/s", "s", "Hz", "1").
-    Parameters are ``fixed`` (structural, e.g. inflow mode) or ``tunable``.
+    Parameters are ``fixed`` (structural, e.g. inflow mode) or ``tunable``; causality
+    ``local`` declares a constant fixed by the build (variability ``constant``: readable,
+    never set, e.g. the actuator-grid size).
+
+    ``kind``: "real", "integer" (an FMI Integer: a non-integer value cannot be set),
+    "enumeration" (an FMI Enumeration of :attr:`items`, set through ``fmi2SetInteger``; the
+    item values are 0, 1, ... in the order given) or "string" (parameters only, e.g. an
+    output folder). Outputs are ``initial="calculated"``: the FMU computes them at
+    initialisation from its parameters and inputs. ``initial_depends`` names the variables
+    an output's initial value depends on (None: every input and parameter); ``display_unit``
+    is a unit to show the value in (``deg`` for rad, ``rpm`` for rad/s).
     """
 
     name: str
     causality: str
     unit: str
     description: str
-    start: float | str = 0.0
+    start: float | int | str = 0.0
     tunable: bool = False
-    kind: str = "real"  # "real", or "string" (parameters only, e.g. an output folder)
+    kind: str = "real"
     #: name of the value block holding it ("": a scalar): a block's variables are declared
     #: one after the other (consecutive value references) and live in one float64 array
     block: str = ""
+    #: enumeration only: the declared type's name (FMI TypeDefinitions) and its items as
+    #: (name, description) pairs; item k has the value k
+    type_name: str = ""
+    items: tuple[tuple[str, str], ...] = ()
+    display_unit: str = ""
+    initial_depends: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("real", "string"):
-            raise ValueError(f"variable {self.name!r}: kind {self.kind!r} not real/string")
+        if self.kind not in KINDS:
+            raise ValueError(f"variable {self.name!r}: kind {self.kind!r} not in "
+                             f"{tuple(KINDS)}")
         if self.block and (self.kind != "real" or self.causality == "parameter"):
             raise ValueError(f"variable {self.name!r}: only Real inputs and outputs may be in "
                              "a block")
@@ -144,9 +173,36 @@ class VariableSpec:
             raise ValueError(
                 f"variable {self.name!r}: causality {self.causality!r} not in {CAUSALITIES}"
             )
+        if self.kind == "enumeration":
+            if not (self.type_name and self.items):
+                raise ValueError(f"variable {self.name!r}: an enumeration needs type_name "
+                                 "and items")
+            if self.start not in range(len(self.items)):
+                raise ValueError(f"variable {self.name!r}: start {self.start!r} is not an item "
+                                 f"value (0..{len(self.items) - 1})")
+        elif self.items or self.type_name:
+            raise ValueError(f"variable {self.name!r}: items and type_name are for "
+                             "enumerations")
+        if self.kind in ("integer", "enumeration") and (
+                isinstance(self.start, bool) or not isinstance(self.start, int)):
+            raise ValueError(f"variable {self.name!r}: start {self.start!r} of an {self.kind} "
+                             "must be an int")
+        if self.causality == "local" and self.kind == "string":
+            raise ValueError(f"variable {self.name!r}: constants are numbers")
+        if self.initial_depends is not None and self.causality != "output":
+            raise ValueError(f"variable {self.name!r}: initial_depends is for outputs")
+
+    @property
+    def fmi_type(self) -> str:
+        """The FMI 2.0 type element: Real, Integer, Enumeration or String."""
+        return KINDS[self.kind]
+
+    def allowed_values(self) -> str:
+        """An enumeration's items as "0 (bem), 1 (coupled)" (for error messages)."""
+        return ", ".join(f"{k} ({n})" for k, (n, _) in enumerate(self.items))
 
 
-def _make_variable(spec: VariableSpec, values: dict[str, Any]) -> Real | String:
+def _make_variable(spec: VariableSpec, values: dict[str, Any]) -> Real | String | Integer:
     """Create the pythonfmu variable for ``spec``, backed by ``values[spec.name]``."""
     name = spec.name
 
@@ -161,10 +217,32 @@ def _make_variable(spec: VariableSpec, values: dict[str, Any]) -> Real | String:
                       variability=Fmi2Variability.fixed, description=spec.description,
                       getter=getter, setter=set_string)
 
+    if spec.kind in ("integer", "enumeration"):
+        def set_integer(value: int) -> None:
+            values[name] = int(value)
+
+        return _integer_variable(spec, getter, set_integer)
+
     def setter(value: float) -> None:
         values[name] = float(value)
 
     return _real_variable(spec, getter, setter)
+
+
+def _integer_variable(spec: VariableSpec, getter: Callable[[], Any],
+                      setter: Callable[[int], None]) -> Integer:
+    """The pythonfmu Integer of an integer or enumeration parameter or constant (an
+    enumeration is an Integer for pythonfmu: ``fmi.build`` rewrites its XML element)."""
+    if spec.causality == "local":
+        return Integer(spec.name, causality=Fmi2Causality.local,
+                       variability=Fmi2Variability.constant, initial=Fmi2Initial.exact,
+                       description=spec.description, getter=getter)
+    if spec.causality != "parameter":
+        raise ValueError(f"variable {spec.name!r}: integer and enumeration variables are "
+                         "parameters or constants")
+    variability = Fmi2Variability.tunable if spec.tunable else Fmi2Variability.fixed
+    return Integer(spec.name, causality=Fmi2Causality.parameter, variability=variability,
+                   description=spec.description, getter=getter, setter=setter)
 
 
 def _make_block_variable(spec: VariableSpec, store: np.ndarray, vr: int) -> Real:
@@ -203,14 +281,15 @@ def _real_variable(spec: VariableSpec, getter: Callable[[], Any],
             getter=getter,
             setter=setter,
         )
-    # initial="exact" on every output: fmpy.validation.validate_fmu (0.3.32) expects each
-    # "approx"/"calculated" output in ModelStructure/InitialUnknowns, which pythonfmu 0.7 does
-    # not write (docs/cosim.md, "FMI tooling facts").
+    if spec.causality == "local":
+        raise ValueError(f"variable {name!r}: constants are integers")
+    # computed at initialisation: fmi.build lists every output in ModelStructure's
+    # InitialUnknowns (pythonfmu 0.7 writes no InitialUnknowns)
     return Real(
         name,
         causality=Fmi2Causality.output,
         variability=Fmi2Variability.continuous,
-        initial=Fmi2Initial.exact,
+        initial=Fmi2Initial.calculated,
         description=spec.description,
         getter=getter,
     )
@@ -425,8 +504,7 @@ class HelixFmuBase(Fmi2Slave):
                 self._store[vr] = float(spec.start)
                 var = _make_block_variable(spec, self._store, vr)
             else:
-                self._values[spec.name] = (str(spec.start) if spec.kind == "string"
-                                           else float(spec.start))
+                self._values[spec.name] = _typed(spec, spec.start)
                 var = _make_variable(spec, self._values)
             self.register_variable(var, nested=False)
             if var.value_reference != vr:  # the store is indexed by value reference
@@ -439,10 +517,10 @@ class HelixFmuBase(Fmi2Slave):
             return
         path = Path(resources) / f"{type(self).__name__}.parameters.json"
         if path.is_file():
+            specs = {s.name: s for s in self.variable_specs()}
             for name, value in json.loads(path.read_text()).items():
                 if name in self._values:
-                    self._values[name] = (value if isinstance(self._values[name], str)
-                                          else float(value))
+                    self._values[name] = _typed(specs[name], value)
 
     # -- hooks -------------------------------------------------------------------------------
     def _initialize(self) -> None:  # pragma: no cover - abstract
@@ -685,9 +763,11 @@ class HelixFmuBase(Fmi2Slave):
     def _check_settable(self, call: str, vrs: list[int], kind: type) -> None:
         self._check_refs(call, vrs, kind)
         for vr in vrs:
-            if self.vars[vr].setter is None:
-                raise FmiCallRefused(f"{call}: {self.vars[vr].name} is an output and cannot "
-                                     "be set")
+            var = self.vars[vr]
+            if var.setter is None:
+                what = ("a constant fixed by the build" if var.causality == Fmi2Causality.local
+                        else "an output")
+                raise FmiCallRefused(f"{call}: {var.name} is {what} and cannot be set")
 
     @_fmi_call("fmi2GetString")
     def get_string(self, vrs: list[int]) -> list[str]:
@@ -705,19 +785,40 @@ class HelixFmuBase(Fmi2Slave):
 
     @staticmethod
     def _none_of_type(call: str, vrs: list[int], kind: str) -> None:
-        """Our FMUs have no Integer or Boolean variables: any reference is refused."""
+        """Our FMUs have no Boolean variables: any reference is refused."""
         if vrs:
             raise FmiCallRefused(f"{call}: value reference {vrs[0]} is not an {kind} "
                                  f"variable (this FMU has none)")
 
     @_fmi_call("fmi2GetInteger")
     def get_integer(self, vrs: list[int]) -> list[int]:
-        self._none_of_type("fmi2GetInteger", vrs, "Integer")
-        return []
+        self._check_refs("fmi2GetInteger", vrs, Integer)
+        return super().get_integer(vrs)
 
     @_fmi_call("fmi2SetInteger")
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        self._none_of_type("fmi2SetInteger", vrs, "Integer")
+        self._require("fmi2SetInteger", Phase.INSTANTIATED, Phase.INITIALIZATION,
+                      Phase.STEP_COMPLETE)
+        self._check_settable("fmi2SetInteger", vrs, Integer)
+        specs = self._specs_by_vr()
+        for vr, value in zip(vrs, values, strict=True):
+            spec = specs[vr]
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise FmiCallRefused(f"fmi2SetInteger: {spec.name} = {value!r} is not an "
+                                     "integer")
+            if spec.kind == "enumeration" and value not in range(len(spec.items)):
+                raise FmiCallRefused(f"fmi2SetInteger: {spec.name} = {value} is not an item "
+                                     f"of {spec.type_name}; allowed {spec.allowed_values()}")
+        super().set_integer(vrs, values)
+        if self._phase is Phase.INITIALIZATION:
+            self._dirty = True
+
+    def _specs_by_vr(self) -> list[VariableSpec]:
+        """The variable specs in value-reference order (cached per instance)."""
+        specs = getattr(self, "_spec_list", None)
+        if specs is None:
+            specs = self._spec_list = list(self.variable_specs())
+        return specs
 
     @_fmi_call("fmi2GetBoolean")
     def get_boolean(self, vrs: list[int]) -> list[bool]:
@@ -876,7 +977,8 @@ class HelixFmuBase(Fmi2Slave):
         if not isinstance(values, dict) or set(values) != set(specs):
             raise FmiCallRefused("refused: the saved variables are not this FMU's")
         for name, v in values.items():
-            want = str if specs[name].kind == "string" else (float, int)
+            want = {"string": str, "integer": int, "enumeration": int}.get(specs[name].kind,
+                                                                             (float, int))
             if not isinstance(v, want) or isinstance(v, bool):
                 raise FmiCallRefused(f"refused: saved {name} = {v!r} has the wrong type")
         if doc.get("phase") not in {p.value for p in Phase}:
@@ -884,11 +986,19 @@ class HelixFmuBase(Fmi2Slave):
         for key in ("start_time", "time"):
             if doc.get(key) is not None and not isinstance(doc[key], float | int):
                 raise FmiCallRefused(f"refused: {key} = {doc[key]!r} is not a number")
-        return {"loaded": True, "values": {k: (v if isinstance(v, str) else float(v))
-                                           for k, v in values.items()},
+        return {"loaded": True, "values": {k: _typed(specs[k], v) for k, v in values.items()},
                 "model": doc["model"], "phase": doc["phase"],
                 "failure": str(doc.get("failure", "")), "dirty": bool(doc.get("dirty")),
                 "start_time": doc.get("start_time"), "time": doc.get("time")}
+
+
+def _typed(spec: VariableSpec, value: Any) -> float | int | str:
+    """``value`` as the Python type of ``spec``'s variable: str, int or float."""
+    if spec.kind == "string":
+        return str(value)
+    if spec.kind in ("integer", "enumeration"):
+        return int(value)
+    return float(value)
 
 
 def _finite_numbers(values: list[float], n: int) -> bool:

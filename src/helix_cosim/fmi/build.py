@@ -2,9 +2,10 @@
 
 Each FMU is self-contained: the whole ``helix_cosim`` package travels in its ``resources/``
 (pythonfmu puts that folder first on ``sys.path``), so an FMU runs wherever a Python with the
-package's dependencies runs. After pythonfmu writes the FMU, :func:`add_units` adds ``unit``
-attributes and a ``<UnitDefinitions>`` element (pythonfmu has no unit keyword), and the build
-fails unless ``fmpy.validation.validate_fmu`` reports nothing.
+package's dependencies runs. After pythonfmu writes the FMU, :func:`finish_model_description`
+adds what pythonfmu cannot write (units and display units, enumeration types, the
+ModelStructure's output dependencies and initial unknowns), and the build fails unless
+``fmpy.validation.validate_fmu`` reports nothing.
 
 Tuned parameters (``--parameters FILE.toml``, the files written by ``helix-cosim tune``) become
 the FMUs' parameter start values: they are written to ``resources/<Model>.parameters.json``,
@@ -17,6 +18,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
+import math
 import shutil
 import sys
 import tempfile
@@ -28,7 +30,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import helix_cosim
-from helix_cosim.fmi.base import HelixFmuBase
+from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
 
 FMI_DIR = Path(__file__).resolve().parent
 PACKAGE_DIR = FMI_DIR.parent
@@ -91,6 +93,7 @@ def flow_recipe(n_turbines: int) -> FmuRecipe:
 
 RECIPES = (
     FmuRecipe("helix_turbine.py", "HelixTurbine", "turbine"),
+    FmuRecipe("helix_turbine_bem.py", "HelixTurbineBem", "turbine"),
     FmuRecipe("helix_controller_greedy.py", "HelixControllerGreedy", "controller"),
     FmuRecipe("helix_controller_sic.py", "HelixControllerSic", "controller"),
     FmuRecipe("helix_controller_dic.py", "HelixControllerDic", "controller"),
@@ -151,32 +154,59 @@ def _generated_script(recipe: FmuRecipe) -> Iterator[Path]:
         yield script
 
 
-def add_units(fmu_path: Path, units: dict[str, str]) -> None:
-    """Add ``unit=`` to every Real in ``units`` and a matching ``<UnitDefinitions>``."""
+#: display units (FMI DisplayUnit: value in it = factor x value in the unit) per unit
+DISPLAY_UNITS: dict[str, dict[str, float]] = {
+    "rad": {"deg": 180.0 / math.pi},
+    "rad/s": {"deg/s": 180.0 / math.pi, "rpm": 30.0 / math.pi},
+    "rad/s2": {"deg/s2": 180.0 / math.pi},
+}
+#: the display unit of a variable of that unit unless its spec names another
+DEFAULT_DISPLAY_UNIT = {"rad": "deg", "rad/s": "deg/s", "rad/s2": "deg/s2"}
+
+
+def finish_model_description(fmu_path: Path, specs: list[VariableSpec]) -> None:
+    """Complete pythonfmu's modelDescription.xml from the adapter's ``specs``:
+
+    * ``unit`` and ``displayUnit`` on every Real with a ``<UnitDefinitions>`` element
+      (pythonfmu has no unit keyword);
+    * enumerations: pythonfmu writes them as Integer; here they become ``<Enumeration
+      declaredType=...>`` with a ``<TypeDefinitions>`` entry listing the items;
+    * ModelStructure: the ``Outputs`` with ``dependencies=""`` (no direct feedthrough: after
+      initialisation an output changes only in ``fmi2DoStep``) and the ``InitialUnknowns``,
+      every output (``initial="calculated"``) with its ``initial_depends`` (attribute left
+      out, i.e. every known, where the spec gives none).
+    """
     with zipfile.ZipFile(fmu_path) as zf:
         entries = {n: zf.read(n) for n in zf.namelist()}
     root = ET.fromstring(entries["modelDescription.xml"])
-    used = set()
-    for sv in root.iter("ScalarVariable"):
-        unit = units.get(sv.get("name", ""))
+    by_name = {s.name: s for s in specs}
+    index = {}  # variable name -> 1-based index in ModelVariables
+    used_units: set[str] = set()
+    enum_types: dict[str, VariableSpec] = {}
+    for i, sv in enumerate(root.iter("ScalarVariable"), start=1):
+        name = sv.get("name", "")
+        index[name] = i
+        spec = by_name.get(name)
+        if spec is None:
+            continue
         real = sv.find("Real")
-        if unit and real is not None:
-            real.set("unit", unit)
-            used.add(unit)
-    for old in root.findall("UnitDefinitions"):
-        root.remove(old)
-    if used:
-        ud = ET.Element("UnitDefinitions")
-        for name in sorted(used):
-            u = ET.SubElement(ud, "Unit", name=name)
-            base = BASE_UNITS.get(name)
-            if base:
-                ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
-        # schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, ...
-        children = list(root)
-        after = max(i for i, c in enumerate(children) if c.tag in ("CoSimulation",
-                                                                   "ModelExchange"))
-        root.insert(after + 1, ud)
+        if real is not None and spec.unit:
+            real.set("unit", spec.unit)
+            used_units.add(spec.unit)
+            display = spec.display_unit or DEFAULT_DISPLAY_UNIT.get(spec.unit, "")
+            if display:
+                if display not in DISPLAY_UNITS.get(spec.unit, {}):
+                    raise FmuBuildError(f"{name}: display unit {display!r} is not defined "
+                                        f"for {spec.unit!r}")
+                real.set("displayUnit", display)
+        if spec.kind == "enumeration":
+            _as_enumeration(sv, spec)
+            enum_types.setdefault(spec.type_name, spec)
+    _replace(root, "UnitDefinitions", _unit_definitions(used_units) if used_units else None,
+             after=("CoSimulation", "ModelExchange"))
+    _replace(root, "TypeDefinitions", _type_definitions(enum_types) if enum_types else None,
+             after=("UnitDefinitions", "CoSimulation", "ModelExchange"))
+    _model_structure(root, specs, index)
     ET.indent(root)
     entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
     tmp = fmu_path.with_suffix(".fmu.tmp")
@@ -184,6 +214,76 @@ def add_units(fmu_path: Path, units: dict[str, str]) -> None:
         for name, data in entries.items():
             zf.writestr(name, data)
     tmp.replace(fmu_path)
+
+
+def _as_enumeration(sv: ET.Element, spec: VariableSpec) -> None:
+    """Turn pythonfmu's ``<Integer start=.../>`` of ``spec`` into an Enumeration element."""
+    integer = sv.find("Integer")
+    if integer is None:
+        raise FmuBuildError(f"{spec.name}: expected an Integer element to declare as "
+                            "Enumeration")
+    start = integer.get("start")
+    sv.remove(integer)
+    attrib = {"declaredType": spec.type_name}
+    if start is not None:
+        attrib["start"] = start
+    ET.SubElement(sv, "Enumeration", attrib)
+
+
+def _unit_definitions(units: set[str]) -> ET.Element:
+    ud = ET.Element("UnitDefinitions")
+    for name in sorted(units):
+        u = ET.SubElement(ud, "Unit", name=name)
+        base = BASE_UNITS.get(name)
+        if base:
+            ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
+        for display, factor in DISPLAY_UNITS.get(name, {}).items():
+            ET.SubElement(u, "DisplayUnit", name=display, factor=repr(factor))
+    return ud
+
+
+def _type_definitions(enums: dict[str, VariableSpec]) -> ET.Element:
+    td = ET.Element("TypeDefinitions")
+    for type_name, spec in sorted(enums.items()):
+        enum = ET.SubElement(ET.SubElement(td, "SimpleType", name=type_name), "Enumeration")
+        for value, (item, text) in enumerate(spec.items):
+            ET.SubElement(enum, "Item", name=item, value=str(value), description=text)
+    return td
+
+
+def _replace(root: ET.Element, tag: str, element: ET.Element | None,
+             after: tuple[str, ...]) -> None:
+    """Put ``element`` (schema order) after the last child whose tag is in ``after``."""
+    for old in root.findall(tag):
+        root.remove(old)
+    if element is None:
+        return
+    children = list(root)
+    position = max(i for i, c in enumerate(children) if c.tag in after)
+    root.insert(position + 1, element)
+
+
+def _model_structure(root: ET.Element, specs: list[VariableSpec],
+                     index: dict[str, int]) -> None:
+    """ModelStructure: Outputs (no direct feedthrough) and InitialUnknowns (every output)."""
+    structure = root.find("ModelStructure")
+    if structure is None:
+        structure = ET.SubElement(root, "ModelStructure")
+    for old in list(structure):
+        structure.remove(old)
+    outputs = sorted((index[s.name], s) for s in specs if s.causality == "output")
+    if not outputs:
+        return
+    out_el = ET.SubElement(structure, "Outputs")
+    for i, _ in outputs:
+        ET.SubElement(out_el, "Unknown", index=str(i), dependencies="")
+    init_el = ET.SubElement(structure, "InitialUnknowns")
+    for i, spec in outputs:
+        attrib = {"index": str(i)}
+        if spec.initial_depends is not None:
+            deps = sorted(index[n] for n in spec.initial_depends)
+            attrib["dependencies"] = " ".join(map(str, deps))
+        ET.SubElement(init_el, "Unknown", attrib)
 
 
 def validate(fmu_path: Path) -> list[str]:
@@ -275,7 +375,7 @@ def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
         if str(staging) in sys.path:
             sys.path.remove(str(staging))
     fmu = Path(fmu)
-    add_units(fmu, {s.name: s.unit for s in cls.variable_specs()})
+    finish_model_description(fmu, cls.variable_specs())
     problems = validate(fmu)
     if problems:
         raise FmuBuildError(f"fmpy validate {fmu}:\n" + "\n".join(problems))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
+from helix_cosim.config import field_docs
 from helix_cosim.control.controller import (
     OUTPUT_NAMES,
     ControllerConfig,
@@ -33,9 +34,9 @@ _GEARBOX = 50.0
 CONTRACT_INPUTS: tuple[VariableSpec, ...] = (
     VariableSpec("azimuth", "input", "rad", "blade-1 azimuth, 0 = up, in rotation direction"),
     VariableSpec("rotor_speed", "input", "rad/s", "rotor (low-speed shaft) speed",
-                 _ROTOR_SPEED_9MS),
+                 _ROTOR_SPEED_9MS, display_unit="rpm"),
     VariableSpec("generator_speed", "input", "rad/s", "generator (high-speed shaft) speed",
-                 _GEARBOX * _ROTOR_SPEED_9MS),
+                 _GEARBOX * _ROTOR_SPEED_9MS, display_unit="rpm"),
     *(VariableSpec(f"blade_pitch_{b}", "input", "rad", f"measured pitch of blade {b}")
       for b in (1, 2, 3)),
     *(VariableSpec(f"root_moment_oop_{b}", "input", "N.m",
@@ -58,32 +59,9 @@ DIAGNOSTIC_OUTPUTS: tuple[VariableSpec, ...] = (
     VariableSpec("pitch_collective", "output", "rad", "collective pitch (regulator + offset)"),
     VariableSpec("pitch_tilt", "output", "rad", "fixed-frame tilt pitch into the inverse MBC"),
     VariableSpec("pitch_yaw", "output", "rad", "fixed-frame yaw pitch into the inverse MBC"),
-    VariableSpec("generator_speed_filtered", "output", "rad/s", "low-pass generator speed"),
+    VariableSpec("generator_speed_filtered", "output", "rad/s", "low-pass generator speed",
+                 display_unit="rpm"),
 )
-
-#: unit and description of every ControllerConfig field
-CONFIG_UNITS: dict[str, tuple[str, str]] = {
-    "gearbox_ratio": ("1", "gearbox ratio"),
-    "k_opt_lss": ("N.m.s2/rad2", "region-2 torque gain K on the low-speed shaft"),
-    "rated_power": ("W", "rated electrical power"),
-    "generator_efficiency": ("1", "generator efficiency used by the torque law"),
-    "rated_generator_speed": ("rad/s", "rated generator speed"),
-    "min_rotor_speed": ("rad/s", "minimum rotor speed (region 1.5)"),
-    "fine_pitch": ("rad", "fine pitch (below rated)"),
-    "min_pitch": ("rad", "lowest pitch command"),
-    "max_pitch": ("rad", "highest pitch command"),
-    "pitch_kp": ("s", "pitch PI proportional gain, rad per rad/s of LSS speed error"),
-    "pitch_ki": ("1", "pitch PI integral gain, rad per rad of integrated LSS speed error"),
-    "gain_schedule_kk1": ("rad", "pitch gain schedule KK1"),
-    "gain_schedule_kk2": ("rad2", "pitch gain schedule KK2"),
-    "torque_kp": ("N.m.s/rad", "region-1.5 torque PI proportional gain (LSS)"),
-    "torque_ki": ("N.m/rad", "region-1.5 torque PI integral gain (LSS)"),
-    "moment_filter_frequency": ("Hz", "corner frequency of the MBC moment low-pass"),
-    "moment_filter_damping": ("1", "damping ratio of the MBC moment low-pass"),
-    "speed_filter_frequency": ("Hz", "corner frequency of the generator-speed low-pass"),
-    "speed_filter_damping": ("1", "damping ratio of the generator-speed low-pass"),
-    "max_torque": ("N.m", "maximum generator torque (HSS)"),
-}
 
 STRATEGY_PARAMETER_UNITS: dict[str, tuple[str, str]] = {
     "pitch_offset": ("rad", "static collective pitch offset (derating)"),
@@ -181,9 +159,8 @@ class StrategyControllerFmu(ContractControllerFmu):
     @classmethod
     def variable_specs(cls) -> list[VariableSpec]:
         defaults = ControllerConfig()
-        config = [VariableSpec(name, "parameter", *CONFIG_UNITS[name],
-                               start=getattr(defaults, name))
-                  for name in ControllerConfig.field_names()]
+        config = [VariableSpec(name, "parameter", unit, text, start=getattr(defaults, name))
+                  for name, (unit, text) in field_docs(ControllerConfig).items()]
         spec = STRATEGIES[cls.strategy]
         starts = {**STRATEGY_PARAMETER_STARTS, **spec.optional}
         strategy = [VariableSpec(name, "parameter", *STRATEGY_PARAMETER_UNITS[name],

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, ClassVar
 
 from pythonfmu import Fmi2Causality
@@ -45,6 +46,11 @@ from helix_cosim.turbine.properties import load_turbine
 FLOW_OUTPUT_ENV = "HELIX_COSIM_FLOW_OUTPUT_DIR"
 INFLOW_KINDS = {0: "uniform", 1: "turbulent"}
 PRECISIONS = {0: "float32", 1: "float64"}
+#: the items of the InflowKind and Precision enumerations (value = position)
+INFLOW_KIND_ITEMS = (("uniform", "uniform laminar inflow (Case I)"),
+                     ("turbulent", "turbulent neutral boundary layer (Case II)"))
+PRECISION_ITEMS = (("float32", "single-precision fields"),
+                   ("float64", "double-precision fields"))
 PROBE_DISTANCES = (3.0, 5.0, 7.0)  # rotor diameters behind turbine 0
 # The actuator grid must be the turbine FMU's: same point count, annuli from root to tip of the
 # turbine data (DTU 10 MW, TipRad 89.2 m).
@@ -151,11 +157,12 @@ class FlowFmuBase(HelixFmuBase):
     def variable_specs(cls) -> list[VariableSpec]:
         v = VariableSpec
         specs = [
-            v("nx", "parameter", "1", "uniform grid: cells along x (FFT-friendly); 0: the "
+            v("nx", "parameter", "", "uniform grid: cells along x (FFT-friendly); 0: the "
               f"stretched wake grid (default); the uniform {_G.nx}x{_G.ny}x{_G.nz} grid of "
-              f"{_G.dx:g} m needs all of nx..dz", 0.0),
-            v("ny", "parameter", "1", "uniform grid: cells along y (FFT-friendly)", 0.0),
-            v("nz", "parameter", "1", "uniform grid: cells along z", 0.0),
+              f"{_G.dx:g} m needs all of nx..dz", 0, kind="integer"),
+            v("ny", "parameter", "", "uniform grid: cells along y (FFT-friendly)", 0,
+              kind="integer"),
+            v("nz", "parameter", "", "uniform grid: cells along z", 0, kind="integer"),
             v("dx", "parameter", "m", "uniform grid: cell size along x", 0.0),
             v("dy", "parameter", "m", "uniform grid: cell size along y", 0.0),
             v("dz", "parameter", "m", "uniform grid: cell size along z", 0.0),
@@ -170,12 +177,13 @@ class FlowFmuBase(HelixFmuBase):
               f"core (at most {MAX_STRETCH_RATIO})", WAKE_KEYS["stretch_ratio"]),
             v("max_cell", "parameter", "m", "wake grid: largest cell outside the core",
               WAKE_KEYS["max_cell"]),
-            v("inflow_kind", "parameter", "1", "0 = uniform laminar (Case I), 1 = turbulent "
-              "neutral boundary layer (Case II)", 0.0),
+            v("inflow_kind", "parameter", "", "0 = uniform laminar (Case I), 1 = turbulent "
+              "neutral boundary layer (Case II)", 0, kind="enumeration", type_name="InflowKind",
+              items=INFLOW_KIND_ITEMS),
             v("wind_speed", "parameter", "m/s", "hub-height inflow wind speed", 9.0),
             v("ti", "parameter", "1", "target turbulence intensity (turbulent inflow)", 0.05),
             v("z0", "parameter", "m", "roughness length", 2.0e-4),
-            v("seed", "parameter", "1", "random seed of the turbulent inflow", 1.0),
+            v("seed", "parameter", "", "random seed of the turbulent inflow", 1, kind="integer"),
             v("hub_height", "parameter", "m", "hub height", 119.0),
             v("les_dt", "parameter", "s", "largest LES time step (a communication step is "
               f"split into equal substeps); 0: {LES_DT_PER_CELL:g} s/m x the x cell", 0.0),
@@ -185,7 +193,8 @@ class FlowFmuBase(HelixFmuBase):
             v("spin_up", "parameter", "s", "time means start after this time", 0.0),
             v("snapshot_interval", "parameter", "s", "plane snapshots every (0: none)", 0.0),
             v("air_density", "parameter", "kg/m3", "air density", 1.225),
-            v("precision", "parameter", "1", "0 = float32, 1 = float64", 0.0),
+            v("precision", "parameter", "", "0 = float32, 1 = float64", 0, kind="enumeration",
+              type_name="Precision", items=PRECISION_ITEMS),
             v("output_dir", "parameter", "1", "folder of the field files ('': the folder in "
               f"${FLOW_OUTPUT_ENV}, else no files)", "", kind="string"),
         ]
@@ -209,7 +218,10 @@ class FlowFmuBase(HelixFmuBase):
                 v(f"probe_{lab}_wake_z", "output", "m", f"wake centre z {lab} behind turbine "
                   "0 (deficit centroid; the hub axis when there is no deficit)"),
             ]
-        return specs
+        # at t = 0 the flow is the inflow of the parameters: no output depends on the forces
+        parameters = tuple(s.name for s in specs if s.causality == "parameter")
+        return [replace(s, initial_depends=parameters) if s.causality == "output" else s
+                for s in specs]
 
     def _config(self) -> FlowConfig:
         out = str(self.value("output_dir")) or os.environ.get(FLOW_OUTPUT_ENV, "")

@@ -13,9 +13,12 @@ from helix_cosim.fmi.requirements import require
 require("turbine", "HelixTurbine")
 
 import math  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from typing import ClassVar  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from helix_cosim.config import field_docs  # noqa: E402
 from helix_cosim.fmi.base import HelixFmuBase, VariableSpec  # noqa: E402
 from helix_cosim.fmi.points import (  # noqa: E402
     N_AZIMUTHAL,
@@ -30,18 +33,24 @@ from helix_cosim.turbine.model import TurbineConfig, TurbineModel  # noqa: E402
 from helix_cosim.turbine.properties import load_turbine  # noqa: E402
 
 INFLOW_MODES = {0: "bem", 1: "coupled"}
+#: the items of the InflowMode enumeration (value = position)
+INFLOW_MODE_ITEMS = (("bem", "standalone: blade elements in the scalar wind_speed"),
+                     ("coupled", "actuator-point velocities from the flow unit"))
 _ACT = ActuatorParameters()
 
 
-def _turbine_variables() -> list[VariableSpec]:
+def _turbine_variables(coupled_interface: bool = True) -> list[VariableSpec]:
+    """The turbine FMU's variables; without ``coupled_interface`` (the bem variant) there is
+    no ``inflow_mode``, no actuator grid and none of the 3 x 512 point velocities and forces."""
     v = VariableSpec
     specs = [
         *(v(f"pitch_command_{b}", "input", "rad", f"pitch demand of blade {b}") for b in (1, 2, 3)),
         v("generator_torque_command", "input", "N.m", "generator torque demand (high-speed shaft)"),
         v("wind_speed", "input", "m/s", "hub-height free wind speed (bem mode)", 9.0),
         v("azimuth", "output", "rad", "blade-1 azimuth in [0, 2 pi), 0 = up"),
-        v("rotor_speed", "output", "rad/s", "rotor (low-speed shaft) speed"),
-        v("generator_speed", "output", "rad/s", "generator (high-speed shaft) speed"),
+        v("rotor_speed", "output", "rad/s", "rotor (low-speed shaft) speed", display_unit="rpm"),
+        v("generator_speed", "output", "rad/s", "generator (high-speed shaft) speed",
+          display_unit="rpm"),
         *(v(f"blade_pitch_{b}", "output", "rad", f"pitch of blade {b}") for b in (1, 2, 3)),
         *(v(f"blade_pitch_rate_{b}", "output", "rad/s", f"pitch rate of blade {b}")
           for b in (1, 2, 3)),
@@ -55,35 +64,48 @@ def _turbine_variables() -> list[VariableSpec]:
         v("tilt_moment", "output", "N.m", "fixed-frame hub moment about +y: sum_b M_b cos psi_b"),
         v("yaw_moment", "output", "N.m", "fixed-frame hub moment about +z: sum_b M_b sin psi_b"),
         v("rotor_wind_speed", "output", "m/s", "rotor-averaged free wind speed"),
-        v("inflow_mode", "parameter", "1", "0 = bem (standalone), 1 = coupled (flow unit)", 0.0),
+        *((v("inflow_mode", "parameter", "", "0 = bem (standalone), 1 = coupled (flow unit)",
+             0, kind="enumeration", type_name="InflowMode", items=INFLOW_MODE_ITEMS),)
+          if coupled_interface else ()),
         v("shear_exponent", "parameter", "1", "power-law shear exponent (bem mode)", 0.0),
         v("air_density", "parameter", "kg/m3", "air density", 1.225),
-        v("initial_rotor_speed", "parameter", "rad/s", "rotor speed at t = 0", 0.3),
+        v("initial_rotor_speed", "parameter", "rad/s", "rotor speed at t = 0", 0.3,
+          display_unit="rpm"),
         v("initial_pitch", "parameter", "rad", "blade pitch at t = 0", 0.0),
         v("initial_azimuth", "parameter", "rad", "blade-1 azimuth at t = 0", 0.0),
         v("aero_max_substep", "parameter", "s", "aerodynamics re-evaluated at least this often",
           0.05),
     ]
-    actuator_units = {
-        "natural_frequency": ("Hz", "pitch actuator natural frequency"),
-        "damping_ratio": ("1", "pitch actuator damping ratio"),
-        "max_rate": ("rad/s", "pitch rate limit"),
-        "max_acceleration": ("rad/s2", "pitch acceleration limit"),
-        "min_position": ("rad", "lower pitch stop"),
-        "max_position": ("rad", "upper pitch stop"),
-        "dead_time": ("s", "pitch actuator dead time"),
-        "max_substep": ("s", "largest internal actuator integration step"),
-    }
-    for name, (unit, desc) in actuator_units.items():
-        specs.append(v(f"actuator_{name}", "parameter", unit, desc, getattr(_ACT, name)))
+    # the actuator's parameters, described once in ActuatorParameters' field metadata
+    specs += [v(f"actuator_{name}", "parameter", unit, text, getattr(_ACT, name))
+              for name, (unit, text) in field_docs(ActuatorParameters).items()]
+    if not coupled_interface:
+        return _with_initial_dependencies(specs)
     specs += [
-        v("n_radial", "parameter", "1", "coupled mode: radial actuator points (fixed by the "
-          "build)", float(N_RADIAL)),
-        v("n_azimuthal", "parameter", "1", "coupled mode: azimuthal actuator points (fixed by "
-          "the build)", float(N_AZIMUTHAL)),
+        v("n_radial", "local", "", "coupled mode: radial actuator points (a constant of the "
+          "build: the grid sets the number of point variables)", N_RADIAL, kind="integer"),
+        v("n_azimuthal", "local", "", "coupled mode: azimuthal actuator points (a constant of "
+          "the build)", N_AZIMUTHAL, kind="integer"),
     ]
     specs += point_specs("", "input", "output", "(coupled mode)")
-    return specs
+    return _with_initial_dependencies(specs)
+
+
+def _with_initial_dependencies(specs: list[VariableSpec]) -> list[VariableSpec]:
+    """What the scalar outputs at t = 0 depend on: the parameters, the wind speed and the
+    point velocities (the aerodynamic state), and for ``generator_power`` the torque input;
+    never the pitch demands (the actuators start at rest at ``initial_pitch``). The point
+    forces keep the default (every known): 1536 x 1566 dependencies would be 12 MB of XML."""
+    knowns = tuple(s.name for s in specs if s.causality == "parameter"
+                   or s.name == "wind_speed" or (s.causality == "input" and s.block))
+    out = []
+    for s in specs:
+        if s.causality == "output" and not s.block:
+            deps = knowns + (("generator_torque_command",) if s.name == "generator_power"
+                             else ())
+            s = replace(s, initial_depends=deps)
+        out.append(s)
+    return out
 
 
 class HelixTurbine(HelixFmuBase):
@@ -94,25 +116,21 @@ class HelixTurbine(HelixFmuBase):
                        "drivetrain, 2nd-order pitch actuators with limits")
 
     default_experiment_times = (0.0, 200.0, 0.05)
+    #: False: the bem variant (HelixTurbineBem), without inflow_mode and point variables
+    coupled_interface: ClassVar[bool] = True
 
     @classmethod
     def variable_specs(cls) -> list[VariableSpec]:
-        return _turbine_variables()
+        return _turbine_variables(cls.coupled_interface)
 
     def _config(self) -> TurbineConfig:
-        mode = int(round(self.value("inflow_mode")))
+        # an Enumeration: fmi2SetInteger refuses any other value; the bem variant has none
+        mode = self.value("inflow_mode") if self.coupled_interface else 0
         if mode not in INFLOW_MODES:
             raise ValueError(f"inflow_mode = {self.value('inflow_mode')}: allowed "
                              f"{', '.join(f'{k} ({n})' for k, n in INFLOW_MODES.items())}")
-        actuator = ActuatorParameters(**{
-            name: self.value(f"actuator_{name}")
-            for name in ("natural_frequency", "damping_ratio", "max_rate", "max_acceleration",
-                         "min_position", "max_position", "dead_time", "max_substep")
-        })
-        for name, fixed in (("n_radial", N_RADIAL), ("n_azimuthal", N_AZIMUTHAL)):
-            if int(round(self.value(name))) != fixed:
-                raise ValueError(f"{name} = {self.value(name)}: this FMU was built for "
-                                 f"{fixed} (the grid sets the number of point variables)")
+        actuator = ActuatorParameters.from_dict({
+            name: self.value(f"actuator_{name}") for name in field_docs(ActuatorParameters)})
         return TurbineConfig(
             inflow_mode=INFLOW_MODES[mode],
             shear_exponent=self.value("shear_exponent"),
