@@ -116,6 +116,9 @@ def is_point_signal(name: str) -> bool:
 
 # --------------------------------------------------------------------- turbine FMU
 TURBINE_MODEL = "HelixTurbine"
+#: the turbine FMU without the actuator-point interface (bem mode only, no ``inflow_mode``):
+#: the turbine of a scenario without a flow unit
+TURBINE_BEM_MODEL = "HelixTurbineBem"
 #: parameter selecting how the turbine FMU gets its wind
 INFLOW_MODE = "inflow_mode"
 #: value of INFLOW_MODE -> mode: bem (standalone, scalar ``wind_speed``) or coupled (actuator
