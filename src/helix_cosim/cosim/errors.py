@@ -43,3 +43,8 @@ class ResultsFolderError(RuntimeError):
 class ResultsWriteError(SimulationError):
     """The results folder became unwritable during the run (one-line message naming it);
     the files there hold what was written before."""
+
+
+class SystemDefinitionError(ValueError):
+    """A malformed :class:`~helix_cosim.cosim.system.System` (unknown unit or variable, wrong
+    causality, an input with two sources ...), detected before any FMU is instantiated."""

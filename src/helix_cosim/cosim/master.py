@@ -29,19 +29,26 @@ time gives the value an eager read would have: in Gauss-Seidel a unit's outputs 
 after it stepped, and the Jacobi step sends every due unit its inputs before any of them
 steps. In initialisation mode (outputs follow the inputs just set) every output is read at
 the sweep's read, as before.
+
+The master runs any :class:`~helix_cosim.cosim.system.System` (units, connections by name or
+by value-reference ranges, rates); :meth:`Master.run` steps it and calls the observers
+(:mod:`helix_cosim.cosim.observers`) after every macro step, and :func:`simulate` does a
+whole run of a system (instantiate, initialise, run, finish the observers, free).
 """
 
 from __future__ import annotations
 
 import math
 import time as _time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from helix_cosim.cosim.errors import SimulationError
 from helix_cosim.cosim.fmu_unit import FmuUnit, RealBatch
-from helix_cosim.cosim.wiring import System
+from helix_cosim.cosim.observers import Observer, RunOutcome, finish_observers
+from helix_cosim.cosim.system import System, check_system
 
 #: longest cycle of due-unit tuples precomputed (the least common multiple of the rates)
 _MAX_DUE_CYCLE = 10_000
@@ -62,26 +69,31 @@ class _InputPlan:
 
 
 class Master:
-    """Runs a wired :class:`System`. Times in seconds."""
+    """Runs a :class:`System` (checked here: :func:`check_system`). Times in seconds."""
 
     def __init__(self, system: System) -> None:
+        check_system(system)
         self.system = system
-        sim = system.scenario.simulation
-        self.h = sim.base_step
-        self.algorithm = sim.algorithm
-        self.units = [FmuUnit(w.spec.name, w.info) for w in system.units]
-        self.rates = [w.spec.rate for w in system.units]
-        self._index = {w.spec.name: i for i, w in enumerate(system.units)}
+        self.h = system.base_step
+        self.algorithm = system.algorithm
+        self.units = [FmuUnit(u.name, u.info) for u in system.units]
+        self.rates = [u.rate for u in system.units]
+        self._index = {u.name: i for i, u in enumerate(system.units)}
+        # output value reference -> name, per unit (for messages about fetched outputs)
+        self._output_names = [{v.value_reference: v.name for v in u.info.variables.values()
+                               if v.causality == "output"} for u in system.units]
 
-        # tracked outputs per unit: the recorded ones (positions kept in a dict)
+        # tracked outputs per unit: the recorded ones (positions by value reference)
         tracked: list[list[str]] = [[] for _ in self.units]
-        position: list[dict[str, int]] = [{} for _ in self.units]
+        position: list[dict[int, int]] = [{} for _ in self.units]
         for unit, var in system.record:
             i = self._index[unit]
-            if var not in position[i]:
-                position[i][var] = len(tracked[i])
+            if var not in tracked[i]:
+                vr = self.units[i].info.variables[var].value_reference
+                position[i].setdefault(vr, len(tracked[i]))
                 tracked[i].append(var)
         self.tracked_names = tracked
+        self._tracked_position = [{name: k for k, name in enumerate(names)} for names in tracked]
         self._tracked = [RealBatch(u.vrs(names)) for u, names in zip(self.units, tracked,
                                                                       strict=True)]
         self.outputs = [np.zeros(len(n)) for n in tracked]
@@ -97,24 +109,23 @@ class Master:
         self.step_index = 0
         self.wall_time = np.zeros(len(self.units))  # seconds spent in each unit's doStep
 
-    def _input_plans(self, position: list[dict[str, int]]) -> list[list[_InputPlan]]:
+    def _input_plans(self, position: list[dict[int, int]]) -> list[list[_InputPlan]]:
         """One plan per (destination, source) unit pair: outputs tracked by the source are
         sent from ``outputs``, the others fetched from the source at send time."""
         grouped: dict[tuple[int, int], tuple[list, list]] = {}
-        for c in self.system.connections:
-            s, d = self._index[c.src_unit], self._index[c.dst_unit]
+        for src_unit, src_vr, dst_unit, dst_vr in self.system.value_reference_pairs():
+            s, d = self._index[src_unit], self._index[dst_unit]
             fetched, tracked = grouped.setdefault((d, s), ([], []))
-            dst_vr = self.units[d].info.variables[c.dst_var].value_reference
-            if c.src_var in position[s]:
-                tracked.append((dst_vr, position[s][c.src_var]))
+            if src_vr in position[s]:
+                tracked.append((dst_vr, position[s][src_vr]))
             else:
-                fetched.append((dst_vr, c.src_var))
+                fetched.append((dst_vr, src_vr))
         plans: list[list[_InputPlan]] = [[] for _ in self.units]
         for (d, s), (fetched, tracked) in grouped.items():
             fetched.sort()  # ascending destination references: one slice in the FMU's store
             send = RealBatch([vr for vr, _ in fetched] + [vr for vr, _ in tracked])
-            names = tuple(var for _, var in fetched)
-            fetch = (RealBatch(self.units[s].vrs(list(names)), send.prefix(len(names)))
+            names = tuple(self._output_names[s][vr] for _, vr in fetched)
+            fetch = (RealBatch([vr for _, vr in fetched], send.prefix(len(names)))
                      if names else None)
             plans[d].append(_InputPlan(s, send, np.asarray([p for _, p in tracked], dtype=int),
                                        fetch, names))
@@ -134,6 +145,23 @@ class Master:
     @property
     def time(self) -> float:
         return self.step_index * self.h
+
+    def output_index(self, unit: str, var: str) -> tuple[int, int]:
+        """Where output ``unit.var`` sits: ``outputs[i][k]``; only recorded outputs are read
+        after every step (KeyError naming the recorded ones otherwise)."""
+        i = self._index.get(unit)
+        if i is None:
+            raise KeyError(f"no unit {unit!r}; units: {', '.join(self._index)}")
+        k = self._tracked_position[i].get(var)
+        if k is None:
+            raise KeyError(f"{unit}.{var} is not a recorded output; recorded outputs of {unit}: "
+                           f"{', '.join(self.tracked_names[i])}")
+        return i, k
+
+    def value(self, unit: str, var: str) -> float:
+        """The latest value of recorded output ``unit.var``."""
+        i, k = self.output_index(unit, var)
+        return float(self.outputs[i][k])
 
     # ------------------------------------------------------------------------------------
     def _set_inputs(self, i: int) -> None:
@@ -192,8 +220,8 @@ class Master:
     def initialize(self, propagation_sweeps: int = 3) -> None:
         """Parameters and constants, enter init, propagate initial outputs, exit init."""
         for w, u in zip(self.system.units, self.units, strict=False):
-            names = list(w.spec.parameters) + list(w.constants)
-            values = list(w.spec.parameters.values()) + list(w.constants.values())
+            names = list(w.parameters) + list(w.constants)
+            values = list(w.parameters.values()) + list(w.constants.values())
             self._call(u, "setting parameters", u.set_reals, u.vrs(names), values)
             self._call(u, "enterInitializationMode", u.slave.enterInitializationMode)
         # initial-value propagation: outputs may depend on inputs (turbine <-> controller)
@@ -247,6 +275,59 @@ class Master:
         self._call(unit, "doStep", unit.slave.doStep, t, h)
         self.wall_time[i] += _time.perf_counter() - t0
 
+    def run(self, n_steps: int, observers: Sequence[Observer] = (),
+            check: Callable[[float], None] | None = None) -> None:
+        """Step ``n_steps`` base steps from the initialised state. ``on_start`` of every
+        observer comes first (the values after initialisation, t = 0), ``on_step`` after
+        every macro step; ``check(t)`` after each of them may raise to stop the run (the
+        runner's stop request). ``on_finish`` is the caller's (:func:`finish_observers`),
+        because only it knows how the run ended."""
+        for o in observers:
+            o.on_start(self)
+        if check is not None:
+            check(self.time)
+        for _ in range(n_steps):
+            self.step()
+            t = self.time
+            for o in observers:
+                o.on_step(t, self)
+            if check is not None:
+                check(t)
+
     def free(self) -> None:
         for u in self.units:
             u.free()
+
+
+def simulate(system: System, stop_time: float, observers: Sequence[Observer] = ()) -> Master:
+    """Run ``system`` from 0 to ``stop_time`` [s] (a multiple of its base step): instantiate,
+    initialise, step, then ``on_finish`` of every observer with the outcome, and free the
+    FMUs. Raises the SimulationError of a failed run after the observers have seen it;
+    returns the (freed) master, whose ``wall_time`` and ``outputs`` stay readable."""
+    n_steps = int(round(stop_time / system.base_step))
+    if n_steps < 1 or abs(n_steps * system.base_step - stop_time) > 1e-9 * max(1.0, stop_time):
+        raise ValueError(f"stop_time {stop_time!r} s is not a positive multiple of the base "
+                         f"step {system.base_step} s")
+    master = Master(system)
+    outcome = RunOutcome(status="failed")
+    wall0 = _time.perf_counter()
+    try:
+        master.instantiate(stop_time)
+        master.initialize()
+        master.run(n_steps, observers)
+        outcome.status = "completed"
+    except SimulationError as exc:
+        outcome.error, outcome.failure = str(exc), exc
+    except Exception as exc:
+        failure = SimulationError(master.time, f"{type(exc).__name__}: {exc}")
+        failure.__cause__ = exc
+        outcome.error, outcome.failure = str(failure), failure
+    finally:
+        outcome.wall_time = _time.perf_counter() - wall0
+        try:
+            finish_observers(observers, master, outcome)
+        finally:
+            master.free()
+    if outcome.failure is not None:
+        raise outcome.failure
+    return master

@@ -36,7 +36,7 @@ import socket
 import sys
 import threading
 import time as _time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,11 +52,18 @@ from helix_cosim.cosim.errors import (
     ScenarioError,
     SimulationError,
 )
+from helix_cosim.cosim.farm import FarmSystem, build_system, turbine_unit
 from helix_cosim.cosim.master import Master
+from helix_cosim.cosim.observers import (
+    Observer,
+    ProgressObserver,
+    RecordingObserver,
+    RunOutcome,
+    finish_observers,
+)
 from helix_cosim.cosim.recorder import Recorder
 from helix_cosim.cosim.scenario import Scenario, load_scenario
 from helix_cosim.cosim.ssp import write_ssd, write_ssp
-from helix_cosim.cosim.wiring import System, build_system
 from helix_cosim.fmi.flow_base import FLOW_OUTPUT_ENV
 
 #: how often a running simulation rewrites run.json with its progress [s of wall time]
@@ -97,12 +104,12 @@ def summarize(ds: Any, scenario: Scenario, t_start: float = 0.0) -> dict[str, An
     for tb in scenario.turbines:
         stats: dict[str, float] = {}
         for var in ("generator_power", "aero_power", "thrust", "rotor_speed"):
-            name = f"{tb.name}_turbine.{var}"
+            name = f"{turbine_unit(tb.name)}.{var}"
             if name in ds:
                 x = ds[name].values[sel]
                 stats[f"mean_{var}"] = float(np.mean(x))
                 stats[f"var_{var}"] = float(np.var(x))
-        rates = [f"{tb.name}_turbine.blade_pitch_rate_{b}" for b in (1, 2, 3)]
+        rates = [f"{turbine_unit(tb.name)}.blade_pitch_rate_{b}" for b in (1, 2, 3)]
         if all(r in ds for r in rates):
             pr = np.concatenate([ds[r].values[sel] for r in rates])
             stats["mean_abs_pitch_rate"] = float(np.mean(np.abs(pr)))
@@ -254,7 +261,7 @@ class _StopRequest:
             signal.signal(s, handler)
 
 
-def _write_inputs(system: System, folder: Path) -> None:
+def _write_inputs(system: FarmSystem, folder: Path) -> None:
     """The run's inputs next to its results: scenario copy, SSD and SSP archive."""
     scenario = system.scenario
     folder.mkdir(parents=True, exist_ok=True)
@@ -281,26 +288,22 @@ def _flow_output_folder(folder: Path) -> Iterator[None]:
             os.environ[FLOW_OUTPUT_ENV] = previous
 
 
-def _make_recorder(system: System, master: Master, folder: Path,
-                   n_samples: int) -> tuple[Recorder, list[tuple[int, int]]]:
-    """The recorder of ``system.record`` and where each signal sits in the master's outputs."""
+def _make_recorder(system: FarmSystem, folder: Path, n_samples: int) -> Recorder:
+    """The recorder of ``system.record`` (timeseries.nc, with the run's attributes)."""
     scenario = system.scenario
     units = {f"{u}.{v}": system.unit(u).info.variables[v].unit for u, v in system.record}
     desc = {f"{u}.{v}": system.unit(u).info.variables[v].description for u, v in system.record}
     recorder = Recorder(system.record, units, desc, n_samples, folder / "timeseries.nc")
-    names = [w.spec.name for w in system.units]
-    pick = [(names.index(u), master.tracked_names[names.index(u)].index(v))
-            for u, v in system.record]
     recorder.attrs.update({"title": f"helix-cosim results: {scenario.name}",
                            "helix_cosim_version": __version__,
                            "scenario": json.dumps(_jsonable(scenario.raw)),
                            "fmu_guids": json.dumps({w.spec.name: w.info.guid
                                                     for w in system.units}),
                            "status": "running"})
-    return recorder, pick
+    return recorder
 
 
-def _run_info(system: System) -> dict[str, Any]:
+def _run_info(system: FarmSystem) -> dict[str, Any]:
     """The first content of run.json: what runs, with which FMUs and parameters."""
     scenario, sim = system.scenario, system.scenario.simulation
     return {
@@ -319,33 +322,53 @@ def _run_info(system: System) -> dict[str, Any]:
     }
 
 
-def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
-               stop: _StopRequest, bar: Any, n_steps: int, rec_every: int,
-               folder: Path) -> None:  # fmt: skip
-    """Instantiate, initialise and step to the stop time, sampling every ``rec_every`` steps;
-    checks for a stop request and a failed heartbeat write after every macro step."""
-    wall0 = _time.perf_counter()
-    with _flow_output_folder(folder):
-        master.instantiate(n_steps * master.h)
-        master.initialize()
-    sample()
-    stop.check(master.time)
-    next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
-    for n in range(n_steps):
-        master.step()
-        if (n + 1) % rec_every == 0:
-            sample()
-            if _time.perf_counter() > next_refresh:
-                run_file.update(simulated_time_s=master.time,
-                                wall_time_s=_time.perf_counter() - wall0)
-                next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
-        if bar is not None and (n % 20 == 19 or n == n_steps - 1):
-            bar.update(n + 1 - bar.n)
-            bar.set_postfix_str(f"t={master.time:.0f}s", refresh=False)
-        run_file.note_progress(master.time, _time.perf_counter() - wall0)
-        if run_file.error is not None:
-            raise run_file.error
-        stop.check(master.time)
+class RunFileObserver(Observer):
+    """run.json of the live run: the progress is noted after every macro step (the heartbeat
+    thread writes it), the file rewritten every ``RUN_JSON_REFRESH_S``, a failed heartbeat
+    write stops the run; at the end the heartbeat stops and the final record is written."""
+
+    def __init__(self, run_file: RunFile) -> None:
+        self.run_file = run_file
+        self._wall0 = _time.perf_counter()  # set-up ends here: the run's wall clock starts
+        self._next_refresh = self._wall0 + RUN_JSON_REFRESH_S
+
+    def on_start(self, master: Master) -> None:
+        self._next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
+
+    def on_step(self, t: float, master: Master) -> None:
+        now = _time.perf_counter()
+        self.run_file.note_progress(t, now - self._wall0)
+        if now > self._next_refresh:
+            self.run_file.update()
+            self._next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
+        if self.run_file.error is not None:
+            raise self.run_file.error
+
+    def on_finish(self, outcome: RunOutcome, master: Master) -> None:
+        self.run_file.stop_heartbeat()
+        wall = outcome.wall_time
+        unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time,
+                                                      strict=False)}
+        self.run_file.update(status=outcome.status, error=outcome.error, wall_time_s=wall,
+                             simulated_time_s=master.time,
+                             real_time_factor=master.time / wall if wall > 0 else math.inf,
+                             unit_wall_time_s=unit_wall)
+
+
+class SummaryObserver(Observer):
+    """summary.json at the end: per-turbine statistics of what the recorder holds (not
+    written when an earlier observer could not write its file)."""
+
+    def __init__(self, recorder: Recorder, scenario: Scenario, folder: Path) -> None:
+        self.recorder = recorder
+        self.scenario = scenario
+        self.path = folder / "summary.json"
+        self.summary: dict[str, Any] = {}
+
+    def on_finish(self, outcome: RunOutcome, master: Master) -> None:
+        self.summary = summarize(self.recorder.to_dataset(), self.scenario)
+        if outcome.write_failure is None:
+            self.path.write_text(json.dumps(self.summary, indent=2))
 
 
 def _write_failure(folder: Path, recorder: Recorder, t: float, exc: OSError) -> ResultsWriteError:
@@ -359,47 +382,30 @@ def _write_failure(folder: Path, recorder: Recorder, t: float, exc: OSError) -> 
                              f"{what}")
 
 
-def _close_results(folder: Path, recorder: Recorder, run_file: RunFile, master: Master,
-                   scenario: Scenario, status: str, error: str | None,
-                   wall: float) -> tuple[dict[str, Any], str, ResultsWriteError | None]:
-    """Final flush, summary.json and run.json; returns the summary, the final status and the
-    write failure if the folder refused them (the files then keep what was written before)."""
-    unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time, strict=False)}
-    recorder.attrs["status"] = status
-    if error:
-        recorder.attrs["error"] = error
-    summary = summarize(recorder.to_dataset(), scenario)
-    failure = None
-    try:
-        recorder.flush()
-        (folder / "summary.json").write_text(json.dumps(summary, indent=2))
-    except OSError as exc:
-        failure = _write_failure(folder, recorder, master.time, exc)
-        status, error = "failed", str(failure)
-    try:
-        run_file.update(status=status, error=error, wall_time_s=wall,
-                        simulated_time_s=master.time,
-                        real_time_factor=master.time / wall if wall > 0 else math.inf,
-                        unit_wall_time_s=unit_wall)
-    except OSError as exc:
-        failure = failure or _write_failure(folder, recorder, master.time, exc)
-    return summary, status, failure
+def _run_observed(master: Master, observers: list[Observer], stop: _StopRequest,
+                  n_steps: int, folder: Path) -> None:
+    """Instantiate and initialise (the flow writes into ``folder/flow``), then step to the
+    stop time with the observers; a stop request ends the run after a macro step."""
+    with _flow_output_folder(folder):
+        master.instantiate(n_steps * master.h)
+        master.initialize()
+    master.run(n_steps, observers, check=stop.check)
 
 
-def run_system(system: System, folder: Path, progress: bool | None = None) -> RunResult:
-    """Simulate a wired system into ``folder`` (created if needed; :func:`run_scenario`
-    gives it a fresh one). Raises RunInterrupted after SIGINT/SIGTERM, ResultsWriteError when
-    the folder stopped taking writes, SimulationError for a failed run, each after writing
-    what it could."""
+def run_system(system: FarmSystem, folder: Path, progress: bool | None = None,
+               observers: Sequence[Observer] = ()) -> RunResult:
+    """Simulate an expanded scenario into ``folder`` (created if needed; :func:`run_scenario`
+    gives it a fresh one): set up the results folder and the observers (recorder, summary,
+    the user's ``observers``, run.json, progress bar), run the master loop, and finish the
+    observers with how it ended. Raises RunInterrupted after SIGINT/SIGTERM,
+    ResultsWriteError when the folder stopped taking writes, SimulationError for a failed
+    run, each after writing what it could."""
     scenario = system.scenario
     sim = scenario.simulation
     n_steps = int(round(sim.stop_time / sim.base_step))
     rec_every = int(round(sim.record_interval / sim.base_step))
     master = Master(system)
-    recorder, pick = _make_recorder(system, master, folder, n_steps // rec_every + 1)
-
-    def sample() -> None:
-        recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
+    recorder = _make_recorder(system, folder, n_steps // rec_every + 1)
 
     run_file = RunFile(folder, _run_info(system))
     try:
@@ -408,40 +414,44 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
     except OSError as exc:  # nothing ran
         raise _write_failure(folder, recorder, 0.0, exc) from None
     run_file.start_heartbeat()
-    wall0 = _time.perf_counter()
+    summary = SummaryObserver(recorder, scenario, folder)
+    chain: list[Observer] = [RecordingObserver(recorder, rec_every), summary, *observers,
+                             RunFileObserver(run_file)]
     bar = _progress(n_steps, sim.progress if progress is None else progress, scenario.name)
-    status, error, failure = "failed", None, None
+    if bar is not None:
+        chain.append(ProgressObserver(bar, n_steps))
+    wall0 = _time.perf_counter()
+    outcome = RunOutcome(status="failed")
     with _StopRequest() as stop:
         try:
-            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every, folder)
-            status = "completed"
+            _run_observed(master, chain, stop, n_steps, folder)
+            outcome.status = "completed"
         except RunInterrupted as exc:
-            status, error, failure = "interrupted", str(exc), exc
+            outcome.status, outcome.error, outcome.failure = "interrupted", str(exc), exc
         except KeyboardInterrupt:  # a second signal, or one outside the main thread
-            failure = RunInterrupted(master.time, signal.SIGINT)
-            status, error = "interrupted", str(failure)
+            outcome.failure = RunInterrupted(master.time, signal.SIGINT)
+            outcome.status, outcome.error = "interrupted", str(outcome.failure)
         except SimulationError as exc:
-            error, failure = str(exc), exc
+            outcome.error, outcome.failure = str(exc), exc
         except OSError as exc:  # the recorder's or run.json's writes (FMU errors are above)
-            failure = _write_failure(folder, recorder, master.time, exc)
-            error = str(failure)
+            outcome.failure = _write_failure(folder, recorder, master.time, exc)
+            outcome.error = str(outcome.failure)
         except Exception as exc:
-            failure = SimulationError(master.time, f"{type(exc).__name__}: {exc}")
-            failure.__cause__ = exc
-            error = str(failure)
+            outcome.failure = SimulationError(master.time, f"{type(exc).__name__}: {exc}")
+            outcome.failure.__cause__ = exc
+            outcome.error = str(outcome.failure)
+        outcome.wall_time = _time.perf_counter() - wall0
+        try:
+            finish_observers(chain, master, outcome,
+                             wrap=lambda exc: _write_failure(folder, recorder, master.time, exc))
         finally:
-            if bar is not None:
-                bar.close()
-            run_file.stop_heartbeat()
-        wall = _time.perf_counter() - wall0
-        summary, status, write_failure = _close_results(folder, recorder, run_file, master,
-                                                        scenario, status, error, wall)
-        master.free()
-    failure = failure or write_failure  # the cause of a failed run comes first
+            master.free()
+    failure = outcome.failure or outcome.write_failure  # the cause of a failed run comes first
     if failure is not None:
         raise failure
     unit_wall = {u.name: float(w) for u, w in zip(master.units, master.wall_time, strict=False)}
-    return RunResult(scenario, folder, status, wall, summary, unit_wall)
+    return RunResult(scenario, folder, outcome.status, outcome.wall_time, summary.summary,
+                     unit_wall)
 
 
 @contextmanager
@@ -529,8 +539,11 @@ def _publish(staging: Path, final: Path) -> None:
 
 def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None = None,
                  overrides: dict[str, Any] | None = None,
-                 progress: bool | None = None, overwrite: bool = False) -> RunResult:
-    """Load (if a path), validate and run a scenario into ``<output_dir>/<name>``.
+                 progress: bool | None = None, overwrite: bool = False,
+                 observers: Sequence[Observer] = ()) -> RunResult:
+    """Load (if a path), validate and run a scenario into ``<output_dir>/<name>``;
+    ``observers`` (:mod:`helix_cosim.cosim.observers`) watch the run besides the built-in
+    ones.
 
     Raises ScenarioError (bad input) or ResultsFolderError (the folder exists and not
     ``overwrite``, or another run holds it) before running; SimulationError (and its
@@ -544,7 +557,7 @@ def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None 
     with results_lock(base, scenario.name):
         staging = _prepare_staging(base, scenario.name, overwrite)
         try:
-            result = run_system(system, staging, progress=progress)
+            result = run_system(system, staging, progress=progress, observers=observers)
         except BaseException:
             if (staging / "run.json").is_file():  # it ran: the partial results replace
                 try:

@@ -21,6 +21,17 @@ from typing import Any
 import numpy as np
 
 from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.cosim.farm import (
+    DEFAULT_RECORD,
+    FLOW_HUB_HEIGHT,
+    FLOW_UNIT,
+    INFLOW_MODE,
+    INFLOW_MODE_COUPLED,
+    WIND_SPEED_INPUT,
+    controller_unit,
+    flow_position_parameter,
+    turbine_unit,
+)
 from helix_cosim.cosim.layout import layout_turbines
 from helix_cosim.cosim.plausibility import (
     MAX_STOP_TIME,
@@ -29,8 +40,7 @@ from helix_cosim.cosim.plausibility import (
     check_range,
     wind_speed_range,
 )
-
-ALGORITHMS = ("gauss-seidel", "jacobi")
+from helix_cosim.cosim.system import ALGORITHMS, Connection
 
 #: controller strategy name -> controller FMU file (built by ``make fmus``)
 STRATEGY_FMUS = {
@@ -48,15 +58,6 @@ def flow_fmu_name(n_turbines: int) -> str:
     """The flow FMU of a layout of ``n_turbines`` (``helix-cosim build-fmus --turbines N``
     builds any size; ``make fmus`` builds 1 to 4)."""
     return f"HelixFlow{n_turbines}T.fmu"
-
-#: outputs every run records where the FMU has them (the template's ``record`` adds more)
-DEFAULT_RECORD = {
-    "turbine": ["aero_power", "generator_power", "thrust", "aero_torque", "tilt_moment",
-                "yaw_moment", "blade_pitch_rate_1", "blade_pitch_rate_2",
-                "blade_pitch_rate_3"],
-    "controller": ["tilt_moment_filtered", "yaw_moment_filtered", "pitch_collective",
-                   "pitch_tilt", "pitch_yaw", "generator_speed_filtered"],
-}
 
 #: sections of a tuned-parameter file -> (unit role, FMU parameter-name prefix)
 PARAMETER_FILE_SECTIONS = {
@@ -145,19 +146,8 @@ class UnitSpec:
     key: str = ""  # where it was declared, for error messages
 
 
-@dataclass
-class ConnectionSpec:
-    """``src_unit.src_var -> dst_unit.dst_var``."""
-
-    src_unit: str
-    src_var: str
-    dst_unit: str
-    dst_var: str
-    key: str = ""
-
-    @property
-    def label(self) -> str:
-        return f"{self.src_unit}.{self.src_var} -> {self.dst_unit}.{self.dst_var}"
+#: an explicit ``[[connections]]`` entry (the generic system's connection)
+ConnectionSpec = Connection
 
 
 @dataclass
@@ -180,7 +170,7 @@ class Scenario:
     shear_exponent: float
     turbines: list[TurbineSpec]
     units: list[UnitSpec]
-    connections: list[ConnectionSpec]
+    connections: list[Connection]
     raw: dict[str, Any]
     #: role -> outputs the ``[template.<role>] record`` list names (each must be an output of
     #: at least one unit of the role; checked against the FMUs by the wiring)
@@ -448,11 +438,13 @@ def _flow_geometry(source: str, params: dict[str, float], turbines: list[Turbine
     """Hub positions of the flow unit from the turbines' ``position`` (m)."""
     for i, t in enumerate(turbines):
         if t.position_given:
-            _agree(source, params, f"t{i}_x", t.position[0], f"turbines[{i}].position x")
-            _agree(source, params, f"t{i}_y", t.position[1], f"turbines[{i}].position y")
+            _agree(source, params, flow_position_parameter(i, "x"), t.position[0],
+                   f"turbines[{i}].position x")
+            _agree(source, params, flow_position_parameter(i, "y"), t.position[1],
+                   f"turbines[{i}].position y")
     hub = _common_hub_height(source, turbines)
     if hub is not None:
-        _agree(source, params, "hub_height", hub[0], f"turbines[{hub[1]}].position z")
+        _agree(source, params, FLOW_HUB_HEIGHT, hub[0], f"turbines[{hub[1]}].position z")
 
 
 def _flow_unit(source: str, base_dir: Path, sim: SimulationSettings, flow_raw: dict,
@@ -473,7 +465,7 @@ def _flow_unit(source: str, base_dir: Path, sim: SimulationSettings, flow_raw: d
     _flow_geometry(source, params, turbines)
     params.setdefault("inflow_kind", FLOW_INFLOWS[inflow])
     params.setdefault("wind_speed", wind_speed)
-    return UnitSpec(name="flow", fmu=fmu, role="flow",
+    return UnitSpec(name=FLOW_UNIT, fmu=fmu, role="flow",
                     rate=_rate(source, "flow.rate", flow_raw.get("rate", 1)), parameters=params,
                     record=_string_list(source, "flow.record", flow_raw.get("record", [])),
                     key="flow")
@@ -500,43 +492,63 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
                               default_name=path.stem)
 
 
-def scenario_from_dict(
-    raw: dict[str, Any],
-    *,
-    source: str = "<dict>",
-    base_dir: Path | None = None,
-    overrides: dict[str, Any] | None = None,
-    default_name: str = "scenario",
-) -> Scenario:
-    """Validate a scenario given as a dict (same schema as the TOML file)."""
-    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    _check_keys(source, "", raw, _TOP_KEYS)
+@dataclass
+class _Template:
+    """``[template]``: per role ("turbine", "controller") the validated sub-table and the
+    names of its ``record`` list."""
 
+    tables: dict[str, dict[str, Any]]
+    records: dict[str, list[str]]
+
+
+@dataclass
+class _Context:
+    """What the per-turbine parser needs from the tables parsed before it."""
+
+    source: str
+    base_dir: Path
+    sim: SimulationSettings
+    wind_speed: float
+    shear: float
+    template: _Template
+    coupled: bool  # a [flow] table: turbines read the flow's actuator-point velocities
+
+
+def _parse_meta(source: str, raw: dict[str, Any], default_name: str) -> tuple[str, dict]:
+    """``[scenario]``: the name (a plain folder name) and the table (description later)."""
     meta = _check_keys(source, "scenario", raw.get("scenario", {}), _SCENARIO_KEYS)
     name = _text(source, "scenario.name", meta.get("name", default_name))
     if not name or any(c in name for c in "/\\ "):
         raise ScenarioError(source, "scenario.name", f"must be a plain folder name, got {name!r}")
+    return name, meta
 
-    sim = _simulation_settings(
-        source, base_dir, _check_keys(source, "simulation", raw.get("simulation", {}),
-                                      _SIMULATION_KEYS), overrides or {})
 
+def _parse_wind(source: str, raw: dict[str, Any]) -> tuple[float, float]:
+    """``[wind]``: speed [m/s] and shear exponent [-], in their plausible ranges."""
     wind = _check_keys(source, "wind", raw.get("wind", {}), _WIND_KEYS)
     wind_speed = _number(source, "wind.speed", wind.get("speed", 9.0), positive=True)
     check_range(source, "wind.speed", wind_speed, wind_speed_range())
     shear = _number(source, "wind.shear_exponent", wind.get("shear_exponent", 0.0))
     check_range(source, "wind.shear_exponent", shear, SHEAR_EXPONENT)
+    return wind_speed, shear
 
+
+def _parse_template(source: str, raw: dict[str, Any]) -> _Template:
+    """``[template.turbine]`` and ``[template.controller]``: keys and record lists (their
+    parameters are converted per turbine, where the error names them)."""
     template = _check_keys(source, "template", raw.get("template", {}), _TEMPLATE_KEYS)
-    role_templates: dict[str, dict[str, Any]] = {}
-    for role in ("turbine", "controller"):
-        role_templates[role] = _check_keys(source, f"template.{role}", template.get(role, {}),
-                                           _ROLE_TEMPLATE_KEYS)
+    tables = {role: _check_keys(source, f"template.{role}", template.get(role, {}),
+                                _ROLE_TEMPLATE_KEYS)
+              for role in ("turbine", "controller")}
+    records = {role: _string_list(source, f"template.{role}.record",
+                                  tables[role].get("record", []))
+               for role in tables}
+    return _Template(tables, records)
 
-    template_records = {role: _string_list(source, f"template.{role}.record",
-                                           role_templates[role].get("record", []))
-                        for role in role_templates}
-    if "layout" in raw:  # a row or grid in rotor diameters instead of a list (cosim.layout)
+
+def _turbine_tables(source: str, raw: dict[str, Any]) -> list[Any]:
+    """``[[turbines]]`` or ``[layout]`` (a row or grid in rotor diameters, cosim.layout)."""
+    if "layout" in raw:
         if "turbines" in raw:
             raise ScenarioError(source, "layout", "give either [layout] or [[turbines]], not "
                                 "both")
@@ -547,91 +559,103 @@ def scenario_from_dict(
         raise ScenarioError(source, "turbines",
                             "at least one [[turbines]] entry is needed (name, strategy), or "
                             "a [layout] table")
-    flow_raw = raw.get("flow")
-    if flow_raw is not None:
-        flow_raw = _check_keys(source, "flow", flow_raw, _FLOW_KEYS)
-    turbines: list[TurbineSpec] = []
+    return turbines_raw
+
+
+def _turbine_parameters(ctx: _Context, key: str, t_raw: dict[str, Any]) -> dict[str, dict]:
+    """Per role the parameters of one turbine: template, then the template defaults (shear,
+    inflow mode, initial state), parameter files, and the turbine's own tables."""
+    source, tables = ctx.source, ctx.template.tables
+    params = {role: convert_parameters(source, f"template.{role}.parameters",
+                                       tables[role].get("parameters", {}), role)
+              for role in ("turbine", "controller")}
+    params["turbine"].setdefault("shear_exponent", ctx.shear)
+    if ctx.coupled:
+        params["turbine"].setdefault(INFLOW_MODE, INFLOW_MODE_COUPLED)  # fed by the flow unit
+    for pname, pvalue in reference_initial_state(ctx.wind_speed).items():
+        params["turbine"].setdefault(pname, pvalue)
+    files = _string_list(source, f"{key}.parameter_files", t_raw.get("parameter_files", []))
+    for j, f in enumerate(files):
+        loaded = load_parameter_file(_resolve(ctx.base_dir, f), source,
+                                     f"{key}.parameter_files[{j}]")
+        for role in params:
+            params[role].update(loaded[role])
+    for role in ("turbine", "controller"):
+        params[role].update(convert_parameters(source, f"{key}.{role}_parameters",
+                                               t_raw.get(f"{role}_parameters", {}), role))
+    return params
+
+
+def _parse_turbine(ctx: _Context, i: int, t_raw: Any,
+                   earlier: list[TurbineSpec]) -> tuple[TurbineSpec, list[UnitSpec]]:
+    """One ``[[turbines]]`` entry: the turbine and its controller and turbine units."""
+    source, base_dir, sim, tables = ctx.source, ctx.base_dir, ctx.sim, ctx.template.tables
+    key = f"turbines[{i}]"
+    t_raw = _check_keys(source, key, t_raw, _TURBINE_KEYS)
+    tname = str(t_raw.get("name", f"T{i + 1}"))
+    if not tname.isidentifier():
+        raise ScenarioError(source, f"{key}.name", f"must be an identifier, got {tname!r}")
+    if any(t.name == tname for t in earlier):
+        raise ScenarioError(source, f"{key}.name", f"turbine name {tname!r} used twice")
+    strategy = t_raw.get("strategy")
+    if "controller_fmu" in t_raw:
+        ctrl_fmu = _resolve(base_dir, _path(source, f"{key}.controller_fmu",
+                                            t_raw["controller_fmu"]))
+    else:
+        strategy = strategy or "greedy"
+        if strategy not in STRATEGY_FMUS:
+            raise ScenarioError(source, f"{key}.strategy",
+                                f"{strategy!r} is not one of {', '.join(STRATEGY_FMUS)} "
+                                "(or give controller_fmu)")
+        ctrl_fmu = sim.fmu_dir / STRATEGY_FMUS[strategy]
+    turb_fmu = (_resolve(base_dir, _path(source, f"{key}.turbine_fmu", t_raw["turbine_fmu"]))
+                if "turbine_fmu" in t_raw else
+                _resolve(sim.fmu_dir, _path(source, "template.turbine.fmu",
+                                            tables["turbine"].get("fmu", TURBINE_FMU))))
+    position_given = "position" in t_raw
+    pos = t_raw.get("position", [0.0, 0.0, 0.0])
+    if not (isinstance(pos, list) and len(pos) == 3):
+        raise ScenarioError(source, f"{key}.position", "must be [x, y, z] in m")
+    position = tuple(_number(source, f"{key}.position", p) for p in pos)
+
+    params = _turbine_parameters(ctx, key, t_raw)
+    inputs = {WIND_SPEED_INPUT: ctx.wind_speed}
+    inputs.update(convert_parameters(source, f"{key}.turbine_inputs",
+                                     t_raw.get("turbine_inputs", {}), "turbine_input"))
+    record = _string_list(source, f"{key}.record", t_raw.get("record", []))
+    turbine = TurbineSpec(tname, strategy, position, position_given)  # type: ignore[arg-type]
+    records = ctx.template.records
+    controller_unit_spec = UnitSpec(
+        name=controller_unit(tname), fmu=ctrl_fmu, role="controller",
+        rate=_rate(source, f"{key}.controller_rate",
+                   t_raw.get("controller_rate", tables["controller"].get("rate", 1))),
+        parameters=params["controller"],
+        record=list(record),
+        template_record=DEFAULT_RECORD["controller"] + records["controller"],
+        turbine=tname, key=key,
+    )
+    turbine_unit_spec = UnitSpec(
+        name=turbine_unit(tname), fmu=turb_fmu, role="turbine",
+        rate=_rate(source, f"{key}.turbine_rate",
+                   t_raw.get("turbine_rate", tables["turbine"].get("rate", 1))),
+        parameters=params["turbine"], inputs=inputs,
+        template_record=DEFAULT_RECORD["turbine"] + records["turbine"],
+        turbine=tname, key=key,
+    )
+    return turbine, [controller_unit_spec, turbine_unit_spec]
+
+
+def _parse_units(source: str, base_dir: Path, raw: dict[str, Any],
+                 earlier: list[UnitSpec]) -> list[UnitSpec]:
+    """``[[units]]``: extra FMUs (name, fmu, rate, parameters, inputs, record)."""
     units: list[UnitSpec] = []
-    for i, t_raw in enumerate(turbines_raw):
-        key = f"turbines[{i}]"
-        t_raw = _check_keys(source, key, t_raw, _TURBINE_KEYS)
-        tname = str(t_raw.get("name", f"T{i + 1}"))
-        if not tname.isidentifier():
-            raise ScenarioError(source, f"{key}.name", f"must be an identifier, got {tname!r}")
-        if any(t.name == tname for t in turbines):
-            raise ScenarioError(source, f"{key}.name", f"turbine name {tname!r} used twice")
-        strategy = t_raw.get("strategy")
-        if "controller_fmu" in t_raw:
-            ctrl_fmu = _resolve(base_dir, _path(source, f"{key}.controller_fmu",
-                                                t_raw["controller_fmu"]))
-        else:
-            strategy = strategy or "greedy"
-            if strategy not in STRATEGY_FMUS:
-                raise ScenarioError(source, f"{key}.strategy",
-                                    f"{strategy!r} is not one of {', '.join(STRATEGY_FMUS)} "
-                                    "(or give controller_fmu)")
-            ctrl_fmu = sim.fmu_dir / STRATEGY_FMUS[strategy]
-        turb_fmu = (_resolve(base_dir, _path(source, f"{key}.turbine_fmu", t_raw["turbine_fmu"]))
-                    if "turbine_fmu" in t_raw else
-                    _resolve(sim.fmu_dir, _path(source, "template.turbine.fmu",
-                                                role_templates["turbine"].get("fmu", TURBINE_FMU))))
-        position_given = "position" in t_raw
-        pos = t_raw.get("position", [0.0, 0.0, 0.0])
-        if not (isinstance(pos, list) and len(pos) == 3):
-            raise ScenarioError(source, f"{key}.position", "must be [x, y, z] in m")
-        position = tuple(_number(source, f"{key}.position", p) for p in pos)
-
-        params = {role: convert_parameters(source, f"template.{role}.parameters",
-                                           role_templates[role].get("parameters", {}), role)
-                  for role in ("turbine", "controller")}
-        params["turbine"].setdefault("shear_exponent", shear)
-        if flow_raw is not None:
-            params["turbine"].setdefault("inflow_mode", 1.0)  # coupled to the flow unit
-        for pname, pvalue in reference_initial_state(wind_speed).items():
-            params["turbine"].setdefault(pname, pvalue)
-        files = _string_list(source, f"{key}.parameter_files", t_raw.get("parameter_files", []))
-        for j, f in enumerate(files):
-            loaded = load_parameter_file(_resolve(base_dir, f), source,
-                                         f"{key}.parameter_files[{j}]")
-            for role in params:
-                params[role].update(loaded[role])
-        for role in ("turbine", "controller"):
-            params[role].update(convert_parameters(source, f"{key}.{role}_parameters",
-                                                   t_raw.get(f"{role}_parameters", {}), role))
-        inputs = {"wind_speed": wind_speed}
-        inputs.update(convert_parameters(source, f"{key}.turbine_inputs",
-                                         t_raw.get("turbine_inputs", {}), "turbine_input"))
-        record = _string_list(source, f"{key}.record", t_raw.get("record", []))
-        turbines.append(TurbineSpec(tname, strategy, position,  # type: ignore[arg-type]
-                                    position_given))
-        units.append(UnitSpec(
-            name=f"{tname}_controller", fmu=ctrl_fmu, role="controller",
-            rate=_rate(source, f"{key}.controller_rate",
-                       t_raw.get("controller_rate", role_templates["controller"].get("rate", 1))),
-            parameters=params["controller"],
-            record=list(record),
-            template_record=DEFAULT_RECORD["controller"] + template_records["controller"],
-            turbine=tname, key=key,
-        ))
-        units.append(UnitSpec(
-            name=f"{tname}_turbine", fmu=turb_fmu, role="turbine",
-            rate=_rate(source, f"{key}.turbine_rate",
-                       t_raw.get("turbine_rate", role_templates["turbine"].get("rate", 1))),
-            parameters=params["turbine"], inputs=inputs,
-            template_record=DEFAULT_RECORD["turbine"] + template_records["turbine"],
-            turbine=tname, key=key,
-        ))
-
-    if flow_raw is not None:
-        units.append(_flow_unit(source, base_dir, sim, flow_raw, turbines, wind_speed))
-
     for i, u_raw in enumerate(_table_list(source, "units", raw.get("units", []))):
         key = f"units[{i}]"
         u_raw = _check_keys(source, key, u_raw, _UNIT_KEYS)
         if "name" not in u_raw or "fmu" not in u_raw:
             raise ScenarioError(source, key, "needs name and fmu")
         uname = str(u_raw["name"])
-        if not uname.isidentifier() or any(u.name == uname for u in units):
+        if not uname.isidentifier() or any(u.name == uname for u in [*earlier, *units]):
             raise ScenarioError(source, f"{key}.name",
                                 f"{uname!r} must be a unique identifier")
         units.append(UnitSpec(
@@ -643,8 +667,13 @@ def scenario_from_dict(
             inputs=convert_parameters(source, f"{key}.inputs", u_raw.get("inputs", {})),
             record=_string_list(source, f"{key}.record", u_raw.get("record", [])), key=key,
         ))
+    return units
 
-    connections: list[ConnectionSpec] = []
+
+def _parse_connections(source: str, raw: dict[str, Any]) -> list[Connection]:
+    """``[[connections]]``: ``from = "unit.variable"``, ``to = "unit.variable"`` (checked
+    against the FMUs by the farm template)."""
+    connections: list[Connection] = []
     for i, c_raw in enumerate(_table_list(source, "connections", raw.get("connections", []))):
         key = f"connections[{i}]"
         c_raw = _check_keys(source, key, c_raw, _CONNECTION_KEYS)
@@ -656,11 +685,48 @@ def scenario_from_dict(
                                     f"must be 'unit.variable', got {ref!r}")
             ends.append(tuple(ref.split(".")))
         (su, sv), (du, dv) = ends
-        connections.append(ConnectionSpec(su, sv, du, dv, key=key))
+        connections.append(Connection(su, sv, du, dv, key=key))
+    return connections
+
+
+def scenario_from_dict(
+    raw: dict[str, Any],
+    *,
+    source: str = "<dict>",
+    base_dir: Path | None = None,
+    overrides: dict[str, Any] | None = None,
+    default_name: str = "scenario",
+) -> Scenario:
+    """Validate a scenario given as a dict (same schema as the TOML file): one parser per
+    table, in the order of their dependencies."""
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    _check_keys(source, "", raw, _TOP_KEYS)
+    name, meta = _parse_meta(source, raw, default_name)
+    sim = _simulation_settings(
+        source, base_dir, _check_keys(source, "simulation", raw.get("simulation", {}),
+                                      _SIMULATION_KEYS), overrides or {})
+    wind_speed, shear = _parse_wind(source, raw)
+    template = _parse_template(source, raw)
+    turbines_raw = _turbine_tables(source, raw)
+    flow_raw = raw.get("flow")
+    if flow_raw is not None:
+        flow_raw = _check_keys(source, "flow", flow_raw, _FLOW_KEYS)
+
+    ctx = _Context(source, base_dir, sim, wind_speed, shear, template, flow_raw is not None)
+    turbines: list[TurbineSpec] = []
+    units: list[UnitSpec] = []
+    for i, t_raw in enumerate(turbines_raw):
+        turbine, turbine_units = _parse_turbine(ctx, i, t_raw, turbines)
+        turbines.append(turbine)
+        units += turbine_units
+    if flow_raw is not None:
+        units.append(_flow_unit(source, base_dir, sim, flow_raw, turbines, wind_speed))
+    units += _parse_units(source, base_dir, raw, units)
+    connections = _parse_connections(source, raw)
 
     return Scenario(
         name=name, source=source,
         description=_text(source, "scenario.description", meta.get("description", "")),
         simulation=sim, wind_speed=wind_speed, shear_exponent=shear, turbines=turbines,
-        units=units, connections=connections, raw=raw, template_records=template_records,
+        units=units, connections=connections, raw=raw, template_records=template.records,
     )

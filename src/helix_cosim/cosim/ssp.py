@@ -37,8 +37,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from helix_cosim.cosim.farm import FarmSystem, WiredUnit
 from helix_cosim.cosim.scenario import SimulationSettings
-from helix_cosim.cosim.wiring import System, WiredUnit
 
 #: the name of every component's parameter set (ECOS applies it with ``--parameterSet``)
 PARAMETER_SET = "initialValues"
@@ -58,7 +58,7 @@ _NS = (
 _SSV_TYPES = {"Integer": "Integer", "Boolean": "Boolean", "String": "String"}
 
 
-def write_ssd(system: System, folder: Path) -> Path:
+def write_ssd(system: FarmSystem, folder: Path) -> Path:
     """Write ``folder/SystemStructure.ssd`` with the FMUs' absolute paths as sources."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -68,7 +68,7 @@ def write_ssd(system: System, folder: Path) -> Path:
     return path
 
 
-def write_ssp(system: System, folder: Path) -> Path:
+def write_ssp(system: FarmSystem, folder: Path) -> Path:
     """Write the self-contained archive ``folder/SystemStructure.ssp``: the SSD at its root,
     each FMU once under ``resources/``, sources relative to the archive's root."""
     folder = Path(folder)
@@ -83,7 +83,7 @@ def write_ssp(system: System, folder: Path) -> Path:
     return path
 
 
-def archive_members(system: System) -> dict[Path, str]:
+def archive_members(system: FarmSystem) -> dict[Path, str]:
     """Each distinct FMU of ``system`` (resolved path) -> its name in the archive,
     ``resources/<file name>``, numbered when two different FMUs share a file name."""
     members: dict[Path, str] = {}
@@ -100,7 +100,7 @@ def archive_members(system: System) -> dict[Path, str]:
     return members
 
 
-def ssd_text(system: System, sources: Mapping[str, str]) -> str:
+def ssd_text(system: FarmSystem, sources: Mapping[str, str]) -> str:
     """The SSD of ``system``; ``sources`` maps each unit name to its component ``source``."""
     name = quoteattr(system.scenario.name)
     connectors = connected_variables(system)
@@ -119,7 +119,7 @@ def ssd_text(system: System, sources: Mapping[str, str]) -> str:
     return "\n".join(lines)
 
 
-def connected_variables(system: System) -> dict[str, list[str]]:
+def connected_variables(system: FarmSystem) -> dict[str, list[str]]:
     """Per unit, the sorted names of its variables that take part in a connection."""
     used: dict[str, set[str]] = {w.spec.name: set() for w in system.units}
     for c in system.connections:
@@ -182,7 +182,7 @@ def _ssv_value(fmi_type: str, value: object) -> str:
     return f"<ssv:{kind} value={quoteattr(text)}/>"
 
 
-def _connections(system: System) -> list[str]:
+def _connections(system: FarmSystem) -> list[str]:
     """The ``ssd:Connections`` element."""
     lines = ["    <ssd:Connections>"]
     for c in system.connections:
