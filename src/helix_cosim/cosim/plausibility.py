@@ -2,7 +2,7 @@
 
 ``helix-cosim validate`` and ``run`` load a scenario through the same code
 (:func:`helix_cosim.cosim.scenario.load_scenario`, then
-:func:`helix_cosim.cosim.wiring.build_system`), so both refuse the same inputs. Every refusal is
+:func:`helix_cosim.cosim.farm.build_system`), so both refuse the same inputs. Every refusal is
 a :class:`~helix_cosim.cosim.errors.ScenarioError` that names the file, the key, the value and
 the allowed range, and says what to change. The ranges (README.md, "Scenario files"):
 

@@ -2,11 +2,18 @@
 
 A scenario says what to simulate: the simulation settings, the wind for ``bem`` mode, the
 turbines (each a turbine FMU plus a controller FMU, wired by the per-turbine template in
-:mod:`helix_cosim.cosim.wiring`), optional extra units and connections. The reference of every
+:mod:`helix_cosim.cosim.farm`), optional extra units and connections. The reference of every
 key is in README.md ("Scenario files"). Every error names the file and the key, and lists the
 allowed keys or values; values outside the documented physical ranges
 (:mod:`helix_cosim.cosim.plausibility`) are refused with the range. Errors in a command-line
 override (``--stop-time`` ...) name the option instead of the file.
+
+One parser per table: ``[scenario]`` (:func:`_parse_meta`), ``[simulation]``
+(:func:`_simulation_settings`), ``[wind]`` (:func:`_parse_wind`), ``[template]``
+(:func:`_parse_template`), ``[[turbines]]`` or ``[layout]`` (:func:`_turbine_tables`, then
+:func:`_parse_turbine` per entry), ``[flow]`` (:func:`_flow_unit`), ``[[units]]``
+(:func:`_parse_units`) and ``[[connections]]`` (:func:`_parse_connections`);
+:func:`scenario_from_dict` calls them in the order of their dependencies.
 """
 
 from __future__ import annotations
@@ -173,7 +180,7 @@ class Scenario:
     connections: list[Connection]
     raw: dict[str, Any]
     #: role -> outputs the ``[template.<role>] record`` list names (each must be an output of
-    #: at least one unit of the role; checked against the FMUs by the wiring)
+    #: at least one unit of the role; checked against the FMUs by the farm template)
     template_records: dict[str, list[str]] = field(default_factory=dict)
 
     def unit(self, name: str) -> UnitSpec:
