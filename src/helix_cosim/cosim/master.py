@@ -86,14 +86,15 @@ class Master:
         # tracked outputs per unit: the recorded ones (positions by value reference)
         tracked: list[list[str]] = [[] for _ in self.units]
         position: list[dict[int, int]] = [{} for _ in self.units]
+        self._tracked_position: list[dict[str, int]] = [{} for _ in self.units]  # by name
         for unit, var in system.record:
             i = self._index[unit]
-            if var not in tracked[i]:
+            if var not in self._tracked_position[i]:
                 vr = self.units[i].info.variables[var].value_reference
                 position[i].setdefault(vr, len(tracked[i]))
+                self._tracked_position[i][var] = len(tracked[i])
                 tracked[i].append(var)
         self.tracked_names = tracked
-        self._tracked_position = [{name: k for k, name in enumerate(names)} for names in tracked]
         self._tracked = [RealBatch(u.vrs(names)) for u, names in zip(self.units, tracked,
                                                                       strict=True)]
         self.outputs = [np.zeros(len(n)) for n in tracked]
