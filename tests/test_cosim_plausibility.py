@@ -273,8 +273,10 @@ def test_binary_files_are_named(fmu_dir: Path, tmp_path: Path) -> None:
 
 
 def test_unconnected_inputs_are_summarised(fmu_dir: Path) -> None:
-    # coupled mode without a flow unit: 1536 actuator-point inputs have no source
-    raw = bem_scenario(fmu_dir, turbine_parameters={"inflow_mode": 1})
+    # coupled mode without a flow unit: 1536 actuator-point inputs have no source (the turbine
+    # FMU with the point interface named: without a flow the default is HelixTurbineBem)
+    raw = bem_scenario(fmu_dir, turbine_parameters={"inflow_mode": 1},
+                       turbine_fmu=str(fmu_dir / "HelixTurbine.fmu"))
     msg = _raises(raw, "unconnected required input", "1536 names", "point_u_<n> x 512",
                   "add a [flow] table", "inflow_mode = 0")
     assert msg.count("point_") < 20 and len(msg) < 800
