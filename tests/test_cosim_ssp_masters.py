@@ -50,6 +50,8 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 #: parameters the scenario sets away from the FMUs' defaults: (component, name)
 CHANGED = (("T1_turbine", "initial_rotor_speed_from_curve"), ("T1_controller", "amplitude"))
+#: those of CHANGED that are FMI Integers (bound as ssv:Integer, read with get_integer)
+INTEGER_CHANGED = {("T1_turbine", "initial_rotor_speed_from_curve")}
 
 
 def _our_run(fmu_dir: Path, out: Path, name: str, stop_time: float, **turbine_keys) -> Path:
@@ -120,7 +122,9 @@ def _parameter_value(path: Path, component: str, name: str) -> float:
     """The value the SSD binds to ``component.name``."""
     root = _ssd_root(path)
     found = root.findall(f"ssd:System/ssd:Elements/ssd:Component[@name='{component}']"
-                         f"//ssv:Parameter[@name='{name}']/ssv:Real", NS)
+                         f"//ssv:Parameter[@name='{name}']/"
+                         f"ssv:{'Integer' if (component, name) in INTEGER_CHANGED else 'Real'}",
+                         NS)
     assert len(found) == 1, (component, name)
     return float(found[0].get("value", "nan"))
 
@@ -159,7 +163,8 @@ def _run_ecos(path: Path) -> tuple[dict[str, np.ndarray], dict[tuple[str, str], 
     out: dict[str, list[float]] = {k: [] for k in SIGNALS}
     with ecospy.EcosSimulation(ssp_path=str(path), step_size=step) as sim:
         assert sim.init(parameter_set=PARAMETER_SET)
-        applied = {(c, n): sim.get_real(f"{c}::{n}") for c, n in CHANGED}
+        applied = {(c, n): (sim.get_integer if (c, n) in INTEGER_CHANGED else sim.get_real)(
+            f"{c}::{n}") for c, n in CHANGED}
         for _ in range(int(round(stop / step))):
             sim.step()
             for k in SIGNALS:
