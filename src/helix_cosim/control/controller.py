@@ -37,33 +37,39 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from helix_cosim.config import described, from_dict
 from helix_cosim.control.filters import LowPassSecondOrder
 from helix_cosim.control.mbc import N_BLADES, mbc_forward, mbc_inverse
 from helix_cosim.control.pitch_regulator import CollectivePitchRegulator
 from helix_cosim.control.strategies import PitchStrategy
 from helix_cosim.control.torque import GeneratorTorqueLaw
+from helix_cosim.turbine.data import turbine_scalar
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 
-# DTU 10 MW numbers; source keys in brackets name the files under [sources] of
-# data/dtu10mw/turbine.toml (docs/control.md).
-DTU_GEARBOX_RATIO = 50.0  # [sowfa] GBRatio
-DTU_K_OPT_LSS = 13013100.0  # N m/(rad/s)^2 [hawc2_v9] dtu_we_controller K_opt
-DTU_RATED_POWER = 10.0e6  # W electrical [hawc2_v9]
-DTU_GENERATOR_EFFICIENCY = 0.94  # [hawc2_v9] generator_servo constant 4
-DTU_RATED_GENERATOR_SPEED = 480.0 * RPM  # rad/s, 50 x 9.6 rpm [sowfa_hist]
-DTU_MIN_ROTOR_SPEED = 0.628  # rad/s = 6 rpm [hawc2_v9]
-DTU_MAX_TORQUE_LSS = 15.6e6  # N m [hawc2_v9] max_gen_torque
-DTU_PITCH_KP = 1.06713  # rad/(rad/s) on the LSS speed error [hawc2_v9]
-DTU_PITCH_KI = 0.242445  # rad/rad [hawc2_v9]
-DTU_KK1 = math.radians(11.4)  # rad (11.4 deg) [hawc2_v9]
-DTU_KK2 = 402.9 * math.radians(1.0) ** 2  # rad^2 (402.9 deg^2) [hawc2_v9]
-DTU_TORQUE_KP_LSS = 0.683456e8  # N m/(rad/s) [hawc2_v9] torque_Kp (region 1.5 PI)
-DTU_TORQUE_KI_LSS = 0.153367e8  # N m/rad [hawc2_v9] torque_Ki
-DTU_SPEED_FILTER_FREQUENCY = 0.4  # Hz [hawc2_v9] gen_speed_filter
-DTU_SPEED_FILTER_DAMPING = 0.7  # - [hawc2_v9]
-DTU_MIN_PITCH = math.radians(-5.0)  # rad, actuator range [hawc2_v9] servo_with_limits
-DTU_MAX_PITCH = math.radians(90.0)  # rad
+# DTU 10 MW numbers from the turbine data (data/dtu10mw/turbine.toml, SI; the source keys in
+# brackets name the files under its [sources], docs/control.md).
+DTU_GEARBOX_RATIO = turbine_scalar("gearbox_ratio")  # [sowfa] GBRatio = 50
+DTU_K_OPT_LSS = turbine_scalar("k_opt")  # N m/(rad/s)^2 [hawc2_v9] dtu_we_controller K_opt
+DTU_RATED_POWER = turbine_scalar("rated_power")  # W electrical [hawc2_v9], 10 MW
+DTU_GENERATOR_EFFICIENCY = turbine_scalar("generator_efficiency")  # [hawc2_v9] 0.94
+# rad/s, 50 x 9.6 rpm [sowfa_hist]: not turbine.toml's rated_rotor_speed (1.005 rad/s from
+# hawc2_v9, 0.16 % lower); the torque law's rated point since the first controller version
+DTU_RATED_GENERATOR_SPEED = 480.0 * RPM
+DTU_MIN_ROTOR_SPEED = turbine_scalar("min_rotor_speed")  # rad/s = 6 rpm [hawc2_v9]
+# N m on the LSS [hawc2_v9] max_gen_torque 15.6e6 = the HSS maximum x the gear ratio
+DTU_MAX_TORQUE_LSS = turbine_scalar("max_generator_torque") * DTU_GEARBOX_RATIO
+DTU_PITCH_KP = turbine_scalar("pitch_kp")  # rad/(rad/s) on the LSS speed error [hawc2_v9]
+DTU_PITCH_KI = turbine_scalar("pitch_ki")  # rad/rad [hawc2_v9]
+DTU_KK1 = turbine_scalar("pitch_gain_schedule_kk1")  # rad (11.4 deg) [hawc2_v9]
+DTU_KK2 = turbine_scalar("pitch_gain_schedule_kk2")  # rad^2 (402.9 deg^2) [hawc2_v9]
+DTU_TORQUE_KP_LSS = turbine_scalar("torque_kp")  # N m/(rad/s) [hawc2_v9] region 1.5 PI
+DTU_TORQUE_KI_LSS = turbine_scalar("torque_ki")  # N m/rad [hawc2_v9] torque_Ki
+DTU_SPEED_FILTER_FREQUENCY = turbine_scalar("generator_speed_filter_frequency")  # Hz 0.4
+DTU_SPEED_FILTER_DAMPING = turbine_scalar("generator_speed_filter_damping")  # - 0.7
+# rad, the actuator's range (-5..90 deg) [hawc2_v9] servo_with_limits
+DTU_MIN_PITCH = turbine_scalar("actuator_min_position")
+DTU_MAX_PITCH = turbine_scalar("actuator_max_position")
 
 # MBC moment filter (diagnostics and future closed-loop helix): 2nd-order Butterworth at
 # 0.08 Hz. At f_e = 0.0126 Hz (St 0.25, 9 m/s) its phase lag is 12.9 deg (a 2.8 s delay) and
@@ -102,26 +108,66 @@ class ControllerConfig:
     HSS] (15.6e6 N m on the LSS / 50).
     """
 
-    gearbox_ratio: float = DTU_GEARBOX_RATIO
-    k_opt_lss: float = DTU_K_OPT_LSS
-    rated_power: float = DTU_RATED_POWER
-    generator_efficiency: float = DTU_GENERATOR_EFFICIENCY
-    rated_generator_speed: float = DTU_RATED_GENERATOR_SPEED
-    min_rotor_speed: float = DTU_MIN_ROTOR_SPEED
-    fine_pitch: float = 0.0
-    min_pitch: float = DTU_MIN_PITCH
-    max_pitch: float = DTU_MAX_PITCH
-    pitch_kp: float = DTU_PITCH_KP
-    pitch_ki: float = DTU_PITCH_KI
-    gain_schedule_kk1: float = DTU_KK1
-    gain_schedule_kk2: float = DTU_KK2
-    torque_kp: float = DTU_TORQUE_KP_LSS
-    torque_ki: float = DTU_TORQUE_KI_LSS
-    moment_filter_frequency: float = DEFAULT_MOMENT_FILTER_FREQUENCY
-    moment_filter_damping: float = DEFAULT_MOMENT_FILTER_DAMPING
-    speed_filter_frequency: float = DTU_SPEED_FILTER_FREQUENCY
-    speed_filter_damping: float = DTU_SPEED_FILTER_DAMPING
-    max_torque: float = DTU_MAX_TORQUE_LSS / DTU_GEARBOX_RATIO
+    gearbox_ratio: float = described(
+        DTU_GEARBOX_RATIO, unit="1",
+        description="gearbox ratio")
+    k_opt_lss: float = described(
+        DTU_K_OPT_LSS, unit="N.m.s2/rad2",
+        description="region-2 torque gain K on the low-speed shaft")
+    rated_power: float = described(
+        DTU_RATED_POWER, unit="W",
+        description="rated electrical power")
+    generator_efficiency: float = described(
+        DTU_GENERATOR_EFFICIENCY, unit="1",
+        description="generator efficiency used by the torque law")
+    rated_generator_speed: float = described(
+        DTU_RATED_GENERATOR_SPEED, unit="rad/s",
+        description="rated generator speed")
+    min_rotor_speed: float = described(
+        DTU_MIN_ROTOR_SPEED, unit="rad/s",
+        description="minimum rotor speed (region 1.5)")
+    fine_pitch: float = described(
+        0.0, unit="rad",
+        description="fine pitch (below rated)")
+    min_pitch: float = described(
+        DTU_MIN_PITCH, unit="rad",
+        description="lowest pitch command")
+    max_pitch: float = described(
+        DTU_MAX_PITCH, unit="rad",
+        description="highest pitch command")
+    pitch_kp: float = described(
+        DTU_PITCH_KP, unit="s",
+        description="pitch PI proportional gain, rad per rad/s of LSS speed error")
+    pitch_ki: float = described(
+        DTU_PITCH_KI, unit="1",
+        description="pitch PI integral gain, rad per rad of integrated LSS speed error")
+    gain_schedule_kk1: float = described(
+        DTU_KK1, unit="rad",
+        description="pitch gain schedule KK1")
+    gain_schedule_kk2: float = described(
+        DTU_KK2, unit="rad2",
+        description="pitch gain schedule KK2")
+    torque_kp: float = described(
+        DTU_TORQUE_KP_LSS, unit="N.m.s/rad",
+        description="region-1.5 torque PI proportional gain (LSS)")
+    torque_ki: float = described(
+        DTU_TORQUE_KI_LSS, unit="N.m/rad",
+        description="region-1.5 torque PI integral gain (LSS)")
+    moment_filter_frequency: float = described(
+        DEFAULT_MOMENT_FILTER_FREQUENCY, unit="Hz",
+        description="corner frequency of the MBC moment low-pass")
+    moment_filter_damping: float = described(
+        DEFAULT_MOMENT_FILTER_DAMPING, unit="1",
+        description="damping ratio of the MBC moment low-pass")
+    speed_filter_frequency: float = described(
+        DTU_SPEED_FILTER_FREQUENCY, unit="Hz",
+        description="corner frequency of the generator-speed low-pass")
+    speed_filter_damping: float = described(
+        DTU_SPEED_FILTER_DAMPING, unit="1",
+        description="damping ratio of the generator-speed low-pass")
+    max_torque: float = described(
+        DTU_MAX_TORQUE_LSS / DTU_GEARBOX_RATIO, unit="N.m",
+        description="maximum generator torque (HSS)")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -159,12 +205,7 @@ class ControllerConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ControllerConfig:
         """Config from a mapping of field names to SI values; unknown keys raise ValueError."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ValueError(
-                f"unknown ControllerConfig key(s) {unknown}; allowed: {list(cls.field_names())}"
-            )
-        return cls(**dict(values))
+        return from_dict(cls, values, "ControllerConfig")
 
     @classmethod
     def from_turbine(cls, props: Any = None) -> ControllerConfig:

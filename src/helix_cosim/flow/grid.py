@@ -31,6 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from helix_cosim.config import from_dict
+from helix_cosim.turbine.data import turbine_scalar
+
 #: Largest prime factor allowed for the periodic sizes nx (and a uniform ny) so that the
 #: FFTs stay fast.
 _MAX_FFT_PRIME = 7
@@ -40,6 +43,8 @@ MAX_STRETCH_RATIO = 1.10
 DEFAULT_STRETCH_RATIO = 1.06
 #: Relative tolerance on "uniform" spacing.
 _UNIFORM_RTOL = 1e-9
+#: the keys of a uniform grid's table (the edges of a stretched one are built, never given)
+UNIFORM_GRID_KEYS = ("nx", "ny", "nz", "dx", "dy", "dz")
 
 
 def _largest_prime_factor(n: int) -> int:
@@ -193,11 +198,7 @@ class Grid:
     @classmethod
     def from_dict(cls, data: dict) -> Grid:
         """Build from a dict with keys among nx, ny, nz, dx, dy, dz (unknown keys: ValueError)."""
-        allowed = ("nx", "ny", "nz", "dx", "dy", "dz")
-        for key in data:
-            if key not in allowed:
-                raise ValueError(f"unknown grid key {key!r}; allowed keys: {', '.join(allowed)}")
-        return cls(**data)
+        return from_dict(cls, data, "grid", keys=UNIFORM_GRID_KEYS)
 
     @classmethod
     def stretched(
@@ -441,10 +442,10 @@ class GridMetrics:
         )  # fmt: skip
 
 
-#: Default margin of the core around the rotors [m]: half a DTU 10 MW diameter on every side
-#: of the rotor-swept tube, for the helix's wake meander (a few tenths of D at 5 D, Case I
-#: in docs/flow.md) and the wake's spreading.
-DEFAULT_CORE_MARGIN = 89.15
+#: Default margin of the core around the rotors [m]: half a DTU 10 MW diameter (89.15 m) on
+#: every side of the rotor-swept tube, for the helix's wake meander (a few tenths of D at 5 D,
+#: Case I in docs/flow.md) and the wake's spreading.
+DEFAULT_CORE_MARGIN = 0.5 * turbine_scalar("rotor_diameter")
 
 
 @dataclass(frozen=True)
@@ -475,14 +476,8 @@ class WakeGridSpec:
     @classmethod
     def from_dict(cls, data: dict) -> WakeGridSpec:
         """From a dict with ``cell`` and optional other attributes (unknown keys refused)."""
-        allowed = [f for f in cls.__dataclass_fields__]
-        for key in data:
-            if key not in allowed:
-                raise ValueError(
-                    f"unknown grid key {key!r} of a stretched grid; allowed keys: "
-                    f"{', '.join(allowed)} (or nx, ny, nz, dx, dy, dz for a uniform grid)"
-                )
-        spec = cls(**data)
+        spec = from_dict(cls, data, "grid", qualifier=" of a stretched grid",
+                         hint=f" (or {', '.join(UNIFORM_GRID_KEYS)} for a uniform grid)")
         for key in ("cell", "lx", "ly", "lz", "max_cell"):
             value = getattr(spec, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):

@@ -25,6 +25,7 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, ClassVar  # noqa: E402
 
+from helix_cosim import contracts  # noqa: E402
 from helix_cosim.control.helix_closed_loop import (  # noqa: E402
     DEFAULT_MOMENT_AMPLITUDE,
     DEFAULT_MOMENT_PHASE,
@@ -119,8 +120,9 @@ class HelixControllerRosco(ContractControllerFmu):
     """NREL ROSCO (libdiscon) as a helix-cosim controller: baseline, open- or closed-loop
     helix."""
 
-    fmu_description = ("helix-cosim controller: NREL ROSCO (libdiscon, DISCON.IN tuned for the "
-                       "DTU 10 MW by ROSCO's toolbox), baseline or helix (AWC)")
+    #: its entry of the strategy registry (helix_cosim.contracts.STRATEGIES)
+    strategy: ClassVar[str] = "rosco"
+    fmu_description = contracts.strategy_entry("rosco").description
     extra_parameters: ClassVar[tuple[VariableSpec, ...]] = ROSCO_PARAMETERS
     extra_outputs: ClassVar[tuple[VariableSpec, ...]] = ROSCO_OUTPUTS
     #: FMU state save/restore: ROSCO's state is in the library, not in Python
