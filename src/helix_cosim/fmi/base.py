@@ -65,6 +65,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from helix_cosim import __version__
 from helix_cosim.fmi import fmu_state
+from helix_cosim.fmi.interface_check import check_interface
 from helix_cosim.fmi.native import guard_library_exit
 
 CAUSALITIES = ("parameter", "input", "output", "local")
@@ -477,7 +478,12 @@ class HelixFmuBase(Fmi2Slave):
         self._model: Any = None
         self._start_time: float | None = None
         self._time: float | None = None
-        self._register(self.variable_specs())
+        specs = self.variable_specs()
+        # before anything else: code of another package version would serve the master's
+        # value references with other variables (fmi/interface_check.py)
+        check_interface(kwargs.get("resources"), type(self).__name__,
+                        [s.name for s in specs], sys.modules["helix_cosim"].__file__ or "?")
+        self._register(specs)
         self._apply_build_parameters(kwargs.get("resources"))
         guard_library_exit(kwargs.get("resources"), type(self).__name__)
         _LIVE.add(self)

@@ -31,6 +31,7 @@ from xml.etree import ElementTree as ET
 
 import helix_cosim
 from helix_cosim.fmi.base import HelixFmuBase, VariableSpec
+from helix_cosim.fmi.interface_check import interface_file
 
 FMI_DIR = Path(__file__).resolve().parent
 PACKAGE_DIR = FMI_DIR.parent
@@ -309,13 +310,17 @@ def _ignore(_dir: str, names: list[str]) -> list[str]:
 
 
 def build_fmu(recipe: FmuRecipe, out_dir: Path,
-              parameters: dict[str, float] | None = None) -> Path:
-    """Build, post-process and validate one of our FMUs; returns its path."""
+              parameters: dict[str, float] | None = None,
+              package_dir: Path = PACKAGE_DIR) -> Path:
+    """Build, post-process and validate one of our FMUs (bundling the package at
+    ``package_dir``); returns its path."""
     if (FMI_DIR / recipe.script).is_file():
-        return build_script_fmu(FMI_DIR / recipe.script, adapter_class(recipe), out_dir,
-                                parameters)  # fmt: skip
+        script = package_dir / FMI_DIR.name / recipe.script
+        return build_script_fmu(script, adapter_class(recipe), out_dir, parameters,
+                                package_dir)  # fmt: skip
     with _generated_script(recipe) as script:
-        return build_script_fmu(script, _class_from_script(script), out_dir, parameters)
+        return build_script_fmu(script, _class_from_script(script), out_dir, parameters,
+                                package_dir)  # fmt: skip
 
 
 def _class_from_script(script: Path) -> type:
@@ -343,9 +348,10 @@ def build_user_fmu(script: str | Path, out_dir: str | Path) -> Path:
 
 
 def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
-                     parameters: dict[str, float] | None = None) -> Path:
-    """Build ``script_path`` (defining ``cls``) with the package in resources, add units,
-    validate."""
+                     parameters: dict[str, float] | None = None,
+                     package_dir: Path = PACKAGE_DIR) -> Path:
+    """Build ``script_path`` (defining ``cls``) with the package at ``package_dir`` in
+    resources, add units, validate."""
     from pythonfmu.builder import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -357,8 +363,12 @@ def build_script_fmu(script_path: Path, cls: type, out_dir: Path,
     with tempfile.TemporaryDirectory(prefix="helix_build_") as tmp:
         staging = Path(tmp)
         pkg = staging / "helix_cosim"
-        shutil.copytree(PACKAGE_DIR, pkg, ignore=_ignore)
-        project_files = [pkg]
+        shutil.copytree(package_dir, pkg, ignore=_ignore)
+        # the variables by value reference, for the check at instantiation where a master
+        # unpacks only resources/ (fmpy): fmi/interface_check.py
+        interface = staging / interface_file(cls.__name__)
+        interface.write_text(json.dumps([s.name for s in cls.variable_specs()]))
+        project_files = [pkg, interface]
         if params:
             pfile = staging / f"{cls.__name__}.parameters.json"
             pfile.write_text(json.dumps(params, indent=1))
@@ -408,12 +418,19 @@ def build_all(out_dir: str | Path = "fmus", parameter_files: list[Path] | None =
         if unknown:
             raise FmuBuildError(f"--parameters: {unknown} match no parameter of any {role} FMU")
     built = []
-    for r in recipes:
-        cls = adapter_class(r)
-        names = {s.name for s in cls.variable_specs()}
-        params = {k: v for k, v in overrides.get(r.role, {}).items() if k in names}
-        path = build_fmu(r, out, params)
-        built.append(path)
-        if verbose:
-            print(f"built {path} (helix-cosim {helix_cosim.__version__}; fmpy validate: ok)")
+    # one copy of the package for all FMUs, taken before the first: FMUs loaded by one
+    # process run the first helix_cosim imported, so an edit of src/ during a long build must
+    # not give the FMUs different package versions (fmi/interface_check.py)
+    with tempfile.TemporaryDirectory(prefix="helix_package_") as tmp:
+        snapshot = Path(tmp) / PACKAGE_DIR.name
+        shutil.copytree(PACKAGE_DIR, snapshot, ignore=_ignore)
+        for r in recipes:
+            cls = adapter_class(r)
+            names = {s.name for s in cls.variable_specs()}
+            params = {k: v for k, v in overrides.get(r.role, {}).items() if k in names}
+            path = build_fmu(r, out, params, snapshot)
+            built.append(path)
+            if verbose:
+                print(f"built {path} (helix-cosim {helix_cosim.__version__}; "
+                      "fmpy validate: ok)")
     return built
