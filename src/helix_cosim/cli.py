@@ -33,6 +33,12 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the summary figure")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing results folder of the same name")
+    p.add_argument("--save-restart", action="store_true",
+                   help="write the restart file <results>/restart.h5 at the stop time (the "
+                   "full co-simulation state, docs/cosim.md 'Restart files')")
+    p.add_argument("--restart-from", type=Path, default=None, metavar="RESTART_H5",
+                   help="fork from a restart file: start at its time with its state (a "
+                   "controller that differs starts fresh there)")
     p.set_defaults(func=cmd_run)
 
     v = sub.add_parser("validate", help="check a scenario and its FMUs without running it")
@@ -55,7 +61,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from helix_cosim.cosim.runner import run_scenario
 
     result = run_scenario(args.scenario, output_dir=args.output_dir, overrides=_overrides(args),
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, restart_from=args.restart_from,
+                          save_restart=args.save_restart)
     print(f"results: {result.folder}  ({result.status}, {result.wall_time:.1f} s wall, "
           f"{result.scenario.simulation.stop_time / max(result.wall_time, 1e-9):.1f}x real time)")
     for turbine, stats in result.summary.items():

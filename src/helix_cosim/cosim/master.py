@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -189,9 +190,16 @@ class Master:
                 raise SimulationError(0.0, f"could not instantiate {u.name} "
                                       f"({u.info.path}): {exc}; {u.last_error()}") from exc
 
-    def initialize(self, propagation_sweeps: int = 3) -> None:
-        """Parameters and constants, enter init, propagate initial outputs, exit init."""
-        for w, u in zip(self.system.units, self.units, strict=False):
+    def initialize(self, propagation_sweeps: int = 3,
+                   units: Sequence[int] | None = None) -> None:
+        """Parameters and constants, enter init, propagate initial outputs, exit init.
+
+        ``units``: the indices of the units to initialise (default: all); the others must
+        be stepping already (a fork from a restart file: the case's fresh controllers get
+        their inputs from the restored turbines)."""
+        chosen = list(range(len(self.units))) if units is None else list(units)
+        for i in chosen:
+            w, u = self.system.units[i], self.units[i]
             names = list(w.spec.parameters) + list(w.constants)
             values = list(w.spec.parameters.values()) + list(w.constants.values())
             self._call(u, "setting parameters", u.set_reals, u.vrs(names), values)
@@ -200,14 +208,15 @@ class Master:
         self._init_mode = True
         try:
             for _ in range(propagation_sweeps):
-                for i, u in enumerate(self.units):
-                    self._call(u, "getReal", self._refresh, i)
-                for i, u in enumerate(self.units):
-                    self._call(u, "setReal", self._set_inputs, i)
-            for u in self.units:
+                for i in chosen:
+                    self._call(self.units[i], "getReal", self._refresh, i)
+                for i in chosen:
+                    self._call(self.units[i], "setReal", self._set_inputs, i)
+            for i in chosen:
+                u = self.units[i]
                 self._call(u, "exitInitializationMode", u.slave.exitInitializationMode)
-            for i, u in enumerate(self.units):
-                self._call(u, "getReal", self._refresh, i)
+            for i in chosen:
+                self._call(self.units[i], "getReal", self._refresh, i)
         finally:
             self._init_mode = False
 

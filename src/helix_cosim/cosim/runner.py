@@ -16,7 +16,9 @@ renames that folder into place when it ends, so the folder never mixes two runs'
 * ``summary.json`` - per turbine mean power, thrust and their variance, pitch activity;
 * ``SystemStructure.ssd`` - the wired system as SSP 1.0 (FMU sources: absolute paths);
 * ``SystemStructure.ssp`` - the same as a self-contained SSP archive (FMUs inside);
-* ``scenario.toml`` - a copy of the input file.
+* ``scenario.toml`` - a copy of the input file;
+* ``restart.h5`` - with ``save_restart``: the full co-simulation state at the stop time, to
+  fork other runs from (``restart_from``; cosim/restart.py, docs/cosim.md "Restart files").
 
 SIGINT and SIGTERM stop a run at the next macro step: the results so far are written with
 status "interrupted" and the time reached, and :class:`RunInterrupted` is raised (the CLI
@@ -54,6 +56,14 @@ from helix_cosim.cosim.errors import (
 )
 from helix_cosim.cosim.master import Master
 from helix_cosim.cosim.recorder import Recorder
+from helix_cosim.cosim.restart import (
+    Restart,
+    check_restart,
+    read_restart,
+    restore_master,
+    restore_recorder,
+    write_restart,
+)
 from helix_cosim.cosim.scenario import Scenario, load_scenario
 from helix_cosim.cosim.ssp import write_ssd, write_ssp
 from helix_cosim.cosim.wiring import System, build_system
@@ -65,6 +75,8 @@ RUN_JSON_REFRESH_S = 20.0
 HEARTBEAT_S = 5.0
 #: a "running" run.json whose heartbeat is older than this is "stale" (its writer died) [s]
 STALE_AFTER_S = 30.0
+#: the restart file of ``run_scenario(save_restart=True)`` in the results folder
+RESTART_FILE = "restart.h5"
 #: folder names that a run may write (the scenario name): no path parts, not hidden
 _RESERVED_NAMES = ("", ".", "..")
 
@@ -321,17 +333,23 @@ def _run_info(system: System) -> dict[str, Any]:
 
 def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
                stop: _StopRequest, bar: Any, n_steps: int, rec_every: int,
-               folder: Path) -> None:  # fmt: skip
-    """Instantiate, initialise and step to the stop time, sampling every ``rec_every`` steps;
-    checks for a stop request and a failed heartbeat write after every macro step."""
+               folder: Path, fork: tuple[Restart, dict[str, bool]] | None = None
+               ) -> None:  # fmt: skip
+    """Instantiate, initialise (or restore from the restart file of ``fork``) and step to
+    the stop time, sampling every ``rec_every`` steps; checks for a stop request and a
+    failed heartbeat write after every macro step."""
     wall0 = _time.perf_counter()
     with _flow_output_folder(folder):
-        master.instantiate(n_steps * master.h)
-        master.initialize()
-    sample()
+        if fork is None:
+            master.instantiate(n_steps * master.h)
+            master.initialize()
+        else:  # the sample at the fork time is the restart file's
+            restore_master(master, fork[0], fork[1], n_steps * master.h)
+    if fork is None:
+        sample()
     stop.check(master.time)
     next_refresh = _time.perf_counter() + RUN_JSON_REFRESH_S
-    for n in range(n_steps):
+    for n in range(master.step_index, n_steps):
         master.step()
         if (n + 1) % rec_every == 0:
             sample()
@@ -386,22 +404,38 @@ def _close_results(folder: Path, recorder: Recorder, run_file: RunFile, master: 
     return summary, status, failure
 
 
-def run_system(system: System, folder: Path, progress: bool | None = None) -> RunResult:
+def run_system(system: System, folder: Path, progress: bool | None = None,
+               restart_from: Path | None = None, save_restart: Path | None = None
+               ) -> RunResult:  # fmt: skip
     """Simulate a wired system into ``folder`` (created if needed; :func:`run_scenario`
     gives it a fresh one). Raises RunInterrupted after SIGINT/SIGTERM, ResultsWriteError when
     the folder stopped taking writes, SimulationError for a failed run, each after writing
-    what it could."""
+    what it could.
+
+    ``restart_from``: a restart file (cosim/restart.py) to fork from: the run starts at its
+    time, with its samples before; RestartError before anything runs if it does not fit.
+    ``save_restart``: where to write the restart file of the completed run's end."""
     scenario = system.scenario
     sim = scenario.simulation
     n_steps = int(round(sim.stop_time / sim.base_step))
     rec_every = int(round(sim.record_interval / sim.base_step))
+    fork = None
+    if restart_from is not None:
+        restart = read_restart(restart_from)
+        fork = (restart, check_restart(restart, system))
     master = Master(system)
     recorder, pick = _make_recorder(system, master, folder, n_steps // rec_every + 1)
+    if fork is not None:
+        restore_recorder(recorder, fork[0])
 
     def sample() -> None:
         recorder.record(master.time, np.array([master.outputs[i][k] for i, k in pick]))
 
     run_file = RunFile(folder, _run_info(system))
+    if fork is not None:
+        run_file.info["restart_from"] = {
+            "file": str(Path(restart_from).resolve()), "time_s": fork[0].time,
+            "fresh_units": sorted(n for n, kept in fork[1].items() if not kept)}
     try:
         _write_inputs(system, folder)
         run_file.update()
@@ -413,7 +447,9 @@ def run_system(system: System, folder: Path, progress: bool | None = None) -> Ru
     status, error, failure = "failed", None, None
     with _StopRequest() as stop:
         try:
-            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every, folder)
+            _step_loop(master, sample, run_file, stop, bar, n_steps, rec_every, folder, fork)
+            if save_restart is not None:
+                write_restart(save_restart, master, recorder, system)
             status = "completed"
         except RunInterrupted as exc:
             status, error, failure = "interrupted", str(exc), exc
@@ -529,12 +565,18 @@ def _publish(staging: Path, final: Path) -> None:
 
 def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None = None,
                  overrides: dict[str, Any] | None = None,
-                 progress: bool | None = None, overwrite: bool = False) -> RunResult:
+                 progress: bool | None = None, overwrite: bool = False,
+                 restart_from: str | Path | None = None,
+                 save_restart: bool = False) -> RunResult:
     """Load (if a path), validate and run a scenario into ``<output_dir>/<name>``.
 
-    Raises ScenarioError (bad input) or ResultsFolderError (the folder exists and not
-    ``overwrite``, or another run holds it) before running; SimulationError (and its
-    RunInterrupted, ResultsWriteError) after writing the partial results."""
+    ``restart_from``: fork from this restart file; ``save_restart``: write
+    ``<results>/restart.h5`` at the stop time (:func:`run_system`).
+
+    Raises ScenarioError (bad input, a restart file that does not fit: RestartError) or
+    ResultsFolderError (the folder exists and not ``overwrite``, or another run holds it)
+    before running; SimulationError (and its RunInterrupted, ResultsWriteError) after
+    writing the partial results."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides=overrides)
     check_plain_name(scenario.name, scenario.source)
@@ -544,7 +586,10 @@ def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None 
     with results_lock(base, scenario.name):
         staging = _prepare_staging(base, scenario.name, overwrite)
         try:
-            result = run_system(system, staging, progress=progress)
+            result = run_system(
+                system, staging, progress=progress,
+                restart_from=Path(restart_from).resolve() if restart_from else None,
+                save_restart=staging / RESTART_FILE if save_restart else None)
         except BaseException:
             if (staging / "run.json").is_file():  # it ran: the partial results replace
                 try:

@@ -166,7 +166,12 @@ class ContractControllerFmu(HelixFmuBase):
 
     def _initialize(self) -> None:
         self._model = True
-        self.write_outputs(self.compute(0.0, 0.0, self.measurements()))
+        self.write_outputs(self.compute(self.initial_time(), 0.0, self.measurements()))
+
+    def initial_time(self) -> float:
+        """The time the controller starts at [s]: fmi2SetupExperiment's start time (0 for a
+        cold start; the fork time when a run forks from a restart file, docs/cosim.md)."""
+        return self._start_time if self._start_time is not None else 0.0
 
     def _step(self, t: float, h: float) -> None:
         self.write_outputs(self.compute(t, h, self.measurements()))
@@ -198,7 +203,7 @@ class StrategyControllerFmu(ContractControllerFmu):
         strategy = make_strategy(
             self.strategy, {name: self.value(name) for name in STRATEGIES[self.strategy].allowed})
         self._model = WindTurbineController(config, strategy)
-        self._model.reset(0.0, Measurements.from_fmi(self.measurements()))
+        self._model.reset(self.initial_time(), Measurements.from_fmi(self.measurements()))
         self.write_outputs(self._model.outputs())
 
     def _step(self, t: float, h: float) -> None:
