@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -255,6 +255,8 @@ class RunSpec:
         spin_up, stop_time: [s].
         snapshot_interval: plane snapshots every [s] (0: none).
         settings: the shared settings (grid, steps).
+        warm_start: fork from the greedy spin-up of its inflow and layout at
+            :attr:`fork_time` (study/warm_start.py) instead of starting cold at t = 0.
     """
 
     flow_set: str
@@ -266,6 +268,14 @@ class RunSpec:
     stop_time: float
     snapshot_interval: float
     settings: StudySettings = field(repr=False)
+    warm_start: bool = False
+
+    @property
+    def fork_time(self) -> float:
+        """Where a warm-started run forks from its spin-up [s]: the spin-up rounded down to
+        a step where every unit communicates (a multiple of base_step x flow_rate)."""
+        exchange = self.settings.base_step * self.settings.flow_rate
+        return math.floor(self.spin_up / exchange + 1e-9) * exchange
 
     @property
     def run_id(self) -> str:
@@ -281,8 +291,10 @@ class RunSpec:
         return LAYOUTS[self.layout]
 
     def identity(self) -> dict[str, Any]:
-        """Everything that defines the run's result (hashed for resumability)."""
-        return {
+        """Everything that defines the run's result (hashed for resumability). The warm
+        start enters only when enabled: a cold run keeps the identity (and the hash of its
+        committed record) it had before warm starts existed."""
+        ident = {
             "flow_set": self.flow_set,
             "layout": self.layout,
             "case": self.case,
@@ -297,6 +309,9 @@ class RunSpec:
             "flow_rate": self.settings.flow_rate,
             "record_interval": self.settings.record_interval,
         }
+        if self.warm_start:  # the case's controller starts at the fork, after a greedy spin-up
+            ident["warm_start"] = {"fork_time": self.fork_time, "spin_up_case": BASELINE_CASE}
+        return ident
 
     def scenario_identity(self) -> dict[str, Any]:
         """The run's full scenario dict without the FMU folder (where the FMUs lie changes
@@ -378,6 +393,7 @@ def study_runs(
     settings: StudySettings,
     cases: tuple[str, ...] | None = None,
     sets: tuple[str, ...] = ("caseII", "caseI", "sweep"),
+    warm_start: bool = False,
 ) -> list[RunSpec]:
     """Every run of the study: the ten cases (two-turbine runs first), Case I, the sweep.
 
@@ -388,6 +404,9 @@ def study_runs(
         sets: which groups to include: "caseII" (ten cases x two layouts x seeds), "caseI"
             (mechanism), "sweep" (Strouhal sweep of ``settings.sweep_cases``, single
             turbine, first seed).
+        warm_start: the Case II and sweep runs fork from one greedy spin-up per seed and
+            layout (study/warm_start.py); Case I (plane snapshots, which a fork cannot
+            continue) always starts cold.
     """
     for s in sets:
         if s not in ("caseII", "caseI", "sweep"):
@@ -469,4 +488,6 @@ def study_runs(
         return group, -r.stop_time * (1.0 + 0.3 * (LAYOUTS[r.layout] - 1))
 
     runs.sort(key=order)
+    if warm_start:
+        runs = [replace(r, warm_start=True) if r.snapshot_interval == 0.0 else r for r in runs]
     return runs

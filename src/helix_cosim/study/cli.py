@@ -34,15 +34,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--docs-dir",
         type=Path,
-        default=Path("docs"),
-        help="where study.md and study/ (figures, tables) go; default docs",
+        default=None,
+        help="where study.md and study/ (figures, tables) go; default docs (with "
+        "--warm-start: <output-dir>/report)",
     )
     p.add_argument(
         "--records",
         type=Path,
         default=None,
         help="compact run records and the study file (small; commit them); default "
-        "<docs-dir>/study/records/<resolution>",
+        "<docs-dir>/study/records/<resolution> (with --warm-start: <output-dir>/records)",
+    )
+    p.add_argument(
+        "--warm-start",
+        action="store_true",
+        help="spin up the flow once per seed and layout (greedy) and fork every Case II "
+        "and sweep run from its restart file (docs/study.md, 'Warm start'); off by default: "
+        "the committed study was run cold",
     )
     p.add_argument(
         "--fmu-dir",
@@ -167,13 +175,18 @@ def cmd_study(args: argparse.Namespace) -> int:
     def log(message: str) -> None:
         print(f"{time.strftime('%H:%M:%S')} {message}", flush=True)
 
+    if args.docs_dir is None:  # a warm-started study never overwrites the committed report
+        args.docs_dir = Path(args.output_dir) / "report" if args.warm_start else Path("docs")
+    if args.warm_start and args.records is None:
+        args.records = Path(args.output_dir) / "records"
     problem = _input_error(args)
     if problem is not None:
         print(f"error: {problem}", file=sys.stderr)
         return 2
     try:
         settings = _settings(args)
-        runs = study_runs(settings, tuple(args.cases) if args.cases else None, tuple(args.sets))
+        runs = study_runs(settings, tuple(args.cases) if args.cases else None, tuple(args.sets),
+                          warm_start=args.warm_start)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from helix_cosim.study import warm_start
 from helix_cosim.study.cases import RunSpec, StudySettings
 from helix_cosim.study.progress import RunProgress, StudyProgress
 
@@ -259,11 +260,12 @@ from helix_cosim.cosim import fmu_unit
 from helix_cosim.cosim.runner import run_system
 from helix_cosim.cosim.scenario import scenario_from_dict
 from helix_cosim.cosim.wiring import build_system
+from helix_cosim.study.warm_start import worker_options
 raw = json.loads(Path(sys.argv[1]).read_text())
 code = 0
 try:
     system = build_system(scenario_from_dict(raw, source=sys.argv[1]))
-    run_system(system, Path(sys.argv[2]), progress=False)
+    run_system(system, Path(sys.argv[2]), progress=False, **worker_options(Path(sys.argv[2])))
 except BaseException as exc:
     print(f"run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
     code = getattr(exc, "exit_code", 1)
@@ -310,6 +312,7 @@ def _start(run: RunSpec, root: Path, frozen: Path, digest: str, code_dir: Path) 
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
     (partial / SCENARIO_FILE).write_text(json.dumps(run.scenario_dict(frozen), indent=2))
+    warm_start.write_options(run, partial, root, digest)
     log = (partial / WORKER_LOG).open("w")
     proc = subprocess.Popen(
         [sys.executable, "-c", WORKER_CODE, str(partial / SCENARIO_FILE), str(partial),
@@ -566,7 +569,11 @@ def _run_locked(
 
     previous = signal.signal(signal.SIGTERM, _terminate)
     interrupted = True
+    spin_ups = None
     try:
+        if any(r.warm_start for r in todo):  # the greedy spin-ups the forks start from
+            spin_ups = warm_start.prepare_spin_ups(todo, root, frozen, digest, code_dir,
+                                                   n_workers, log)
         while queue or active:
             while queue and len(active) < n_workers:
                 active.append(_start(queue.pop(0), root, frozen, digest, code_dir))
@@ -595,11 +602,21 @@ def _run_locked(
     finally:  # interrupted: stop the runs still going; their partial folders are redone
         signal.signal(signal.SIGTERM, previous)
         _stop(active)
+        entry = _invocation(started, n_workers, outcomes, interrupted)
+        if spin_ups is not None:
+            done = {o.run_id for o in outcomes if o.status == "completed"}
+            entry["warm_start"] = saved = warm_start.wall_time_saved(
+                spin_ups, [r for r in todo if r.warm_start and r.run_id in done], digest)
+            log(f"study: warm start: {saved['forked_runs']} run(s) forked from "
+                f"{len(spin_ups.wall)} spin-up(s); wall time saved "
+                f"{saved['wall_time_saved_s'] / 60:.1f} min (spin-ups skipped "
+                f"{saved['spin_up_wall_saved_s'] / 60:.1f} min, simulated now "
+                f"{saved['spin_up_wall_spent_s'] / 60:.1f} min)")
         _update_study_file(
             root,
             settings,
             digest,
-            _invocation(started, n_workers, outcomes, interrupted),
+            entry,
             {r.run_id: run_folder_name(r, digest) for r in runs},
             note,
         )

@@ -1,0 +1,128 @@
+"""The study's warm start (issue 14.2) on a tiny grid: one greedy spin-up per seed and layout,
+every case forks from it, the forked greedy run equals the cold one bit for bit, the wall time
+saved is reported; the warm start is part of a run's identity only when enabled."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from helix_cosim.cosim.recorder import open_timeseries
+from helix_cosim.study import warm_start
+from helix_cosim.study.cases import StudySettings, study_runs
+from helix_cosim.study.runner import STUDY_FILE, run_folder_name, run_study
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = StudySettings(resolution="tiny", spin_up=2.0, averaging=2.4, base_step=0.4,
+                     flow_rate=2, record_interval=0.4)
+
+
+def _runs(warm: bool) -> list:
+    return [r for r in study_runs(TINY, cases=("ccw4",), sets=("caseII",), warm_start=warm)
+            if r.layout == "1T"]
+
+
+@pytest.fixture(scope="module")
+def study(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    root = tmp_path_factory.mktemp("warm")
+    messages: list[str] = []
+    cold = [r for r in _runs(False) if r.case == "greedy"]
+    warm = _runs(True)
+    outcomes = run_study(cold + warm, root, fmu_dir, workers=2, freeze_code=False,
+                         log=messages.append)
+    assert sorted(o.status for o in outcomes) == ["completed"] * 3, messages
+    (frozen,) = root.glob("fmus_*")
+    digest = frozen.name[len("fmus_"):] + "-live"
+    return {"root": root, "messages": messages, "cold": cold, "warm": warm, "digest": digest}
+
+
+def _folder(study: dict, run) -> Path:  # type: ignore[no-untyped-def]
+    return study["root"] / "runs" / run_folder_name(run, study["digest"])
+
+
+def test_one_spin_up_per_seed_and_layout_serves_every_case(study: dict) -> None:
+    spin_ups = sorted(p.name for p in (study["root"] / warm_start.SPINUP_DIR).iterdir()
+                      if not p.name.startswith("."))
+    assert len(spin_ups) == 1 and spin_ups[0].startswith("caseII_1T_s1-")
+    spin = study["root"] / warm_start.SPINUP_DIR / spin_ups[0]
+    assert (spin / warm_start.RESTART_FILE).is_file()
+    assert json.loads((spin / "run.json").read_text())["stop_time_s"] == pytest.approx(1.6)
+    for run in study["warm"]:
+        info = json.loads((_folder(study, run) / "run.json").read_text())
+        assert info["restart_from"]["file"] == str(spin / warm_start.RESTART_FILE)
+        assert info["restart_from"]["time_s"] == pytest.approx(run.fork_time) == 1.6
+        expected = [] if run.case == "greedy" else ["T1_controller"]
+        assert info["restart_from"]["fresh_units"] == expected
+    assert any("compute spin-up caseII_1T_s1-" in m for m in study["messages"])
+
+
+def test_the_forked_greedy_study_run_equals_the_cold_one_bit_for_bit(study: dict) -> None:
+    (cold,) = study["cold"]
+    (warm,) = [r for r in study["warm"] if r.case == "greedy"]
+    a, b = open_timeseries(_folder(study, cold)), open_timeseries(_folder(study, warm))
+    assert sorted(a.data_vars) == sorted(b.data_vars)
+    assert a["time"].values.tobytes() == b["time"].values.tobytes()
+    for name in a.data_vars:
+        assert a[name].values.tobytes() == b[name].values.tobytes(), name
+
+
+def test_the_wall_time_saved_is_reported(study: dict) -> None:
+    entry = json.loads((study["root"] / STUDY_FILE).read_text())["invocations"][-1]
+    saved = entry["warm_start"]
+    assert saved["forked_runs"] == 2 and len(saved["spin_ups_simulated"]) == 1
+    (spin_wall,) = saved["spin_ups"].values()
+    assert spin_wall > 0.0
+    assert saved["spin_up_wall_saved_s"] == pytest.approx(2 * spin_wall)
+    assert saved["wall_time_saved_s"] == pytest.approx(spin_wall)
+    assert any("warm start: 2 run(s) forked from 1 spin-up(s)" in m for m in study["messages"])
+
+
+def test_a_second_invocation_reuses_the_spin_up(study: dict, fmu_dir: Path) -> None:
+    messages: list[str] = []
+    sweep = [r for r in study_runs(TINY, cases=("ccw4",), sets=("sweep",), warm_start=True)
+             if r.strouhal == 0.15]  # another Strouhal number: same inflow, same spin-up
+    outcomes = run_study(sweep, study["root"], fmu_dir, workers=1, freeze_code=False,
+                         log=messages.append)
+    assert [o.status for o in outcomes] == ["completed"], messages
+    assert any("reuse   spin-up caseII_1T_s1-" in m for m in messages)
+    saved = json.loads((study["root"] / STUDY_FILE).read_text())["invocations"][-1]["warm_start"]
+    assert saved["spin_ups_simulated"] == [] and saved["wall_time_saved_s"] > 0.0
+
+
+def test_the_warm_start_enters_the_identity_only_when_enabled() -> None:
+    cold, warm = _runs(False), _runs(True)
+    for a, b in zip(cold, warm, strict=True):
+        assert a.run_id == b.run_id and a.scenario_identity() == b.scenario_identity()
+        assert "warm_start" not in a.identity() and a.config_hash() != b.config_hash()
+        assert b.identity()["warm_start"] == {"fork_time": 1.6, "spin_up_case": "greedy"}
+    # Case I (plane snapshots) stays cold
+    case1 = study_runs(TINY, sets=("caseI",), warm_start=True)
+    assert case1 and not any(r.warm_start for r in case1)
+
+
+def test_the_committed_records_keep_their_hashes() -> None:
+    """The records in docs/study/records were made cold: their runs hash as before, so a
+    study without --warm-start finds them and resumes."""
+    records = REPO / "docs" / "study" / "records"
+    checked = 0
+    for folder in sorted(p for p in records.iterdir() if p.is_dir()):
+        study_file = json.loads((folder / "study.json").read_text())
+        settings = StudySettings.from_dict(study_file["settings"])
+        runs = {r.run_id: r for r in study_runs(settings)}
+        for path in sorted((folder / "runs").glob("*.json")):
+            record = json.loads(path.read_text())
+            run = runs[record["run_id"]]
+            assert run.config_hash() == record["config_hash"], path.name
+            assert warm_start.spin_up_run(run).warm_start is False
+            checked += 1
+    assert checked >= 30
+
+
+def test_a_spin_up_shorter_than_one_exchange_is_refused() -> None:
+    settings = StudySettings(**{**TINY.to_dict(), "spin_up": 0.4})
+    (run,) = [r for r in study_runs(settings, cases=("greedy",), sets=("caseII",),
+                                    warm_start=True) if r.layout == "1T"]
+    with pytest.raises(ValueError, match="spin-up 0.4 s is shorter than one flow exchange"):
+        warm_start.spin_up_run(run)
