@@ -194,7 +194,7 @@ def _what(role: str, key: str) -> str:
             return "seed"
         if key in _GRID_KEYS:
             return "grid"
-        if key in _LAYOUT_KEYS or key.startswith("t") and key.endswith(("_x", "_y")):
+        if key in _LAYOUT_KEYS or (key.startswith("t") and key.endswith(("_x", "_y"))):
             return "layout"
         return "flow parameter"
     return f"{role} parameter"

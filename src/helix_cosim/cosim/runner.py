@@ -345,6 +345,9 @@ def _step_loop(master: Master, sample: Callable[[], None], run_file: RunFile,
             master.initialize()
         else:  # the sample at the fork time is the restart file's
             restore_master(master, fork[0], fork[1], n_steps * master.h)
+            info = dict(run_file.info["restart_from"])
+            run_file.update(restart_from={**info,
+                                          "restore_wall_s": _time.perf_counter() - wall0})
     if fork is None:
         sample()
     stop.check(master.time)
