@@ -75,7 +75,11 @@ def test_the_wall_time_saved_is_reported(study: dict) -> None:
     (spin_wall,) = saved["spin_ups"].values()
     assert spin_wall > 0.0
     assert saved["spin_up_wall_saved_s"] == pytest.approx(2 * spin_wall)
-    assert saved["wall_time_saved_s"] == pytest.approx(spin_wall)
+    restores = [json.loads((_folder(study, r) / "run.json").read_text())["restart_from"]
+                ["restore_wall_s"] for r in study["warm"]]
+    assert all(0.0 < w < spin_wall for w in restores)
+    assert saved["restore_wall_s"] == pytest.approx(sum(restores))
+    assert saved["wall_time_saved_s"] == pytest.approx(spin_wall - sum(restores))
     assert any("warm start: 2 run(s) forked from 1 spin-up(s)" in m for m in study["messages"])
 
 
@@ -126,3 +130,35 @@ def test_a_spin_up_shorter_than_one_exchange_is_refused() -> None:
                                     warm_start=True) if r.layout == "1T"]
     with pytest.raises(ValueError, match="spin-up 0.4 s is shorter than one flow exchange"):
         warm_start.spin_up_run(run)
+
+
+def test_records_and_report_keep_warm_and_cold_runs_apart(study: dict, tmp_path: Path) -> None:
+    """A cold and a warm run of one case share run id and scenario: each record is made from
+    the folder of its own identity, and the report says what the warm start saved."""
+    from helix_cosim.study.records import collect_records, read_records
+    from helix_cosim.study.report import warm_start_lines
+
+    lines = {}
+    for kind in ("cold", "warm"):
+        records = tmp_path / kind
+        collect_records(study["root"], records, study[kind], log=lambda m: None)
+        runs = read_records(records / "runs")
+        assert len(runs) == len(study[kind])
+        assert all(bool(r.identity.get("warm_start")) == (kind == "warm") for r in runs)
+        (lines[kind],) = warm_start_lines(runs)
+    assert lines["warm"].startswith("**Warm start.** 2 runs forked at t = 1.6 s from 1 "
+                                    "greedy spin-ups")
+    assert lines["cold"].startswith("**Warm start: off.**")
+
+
+def test_a_warm_started_study_keeps_records_and_report_in_its_folder(
+        fmu_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The committed records and docs/study.md are the cold study's: --warm-start never
+    writes there unless asked (--records, --docs-dir)."""
+    from helix_cosim import cli
+
+    out = tmp_path / "s"
+    assert cli.main(["study", "-o", str(out), "--resolution", "tiny", "--no-run",
+                     "--warm-start", "--fmu-dir", str(fmu_dir)]) == 2
+    err = capsys.readouterr().err
+    assert f"no records of these runs in {out / 'records'}" in err

@@ -313,6 +313,9 @@ def collect_records(root: Path, records: Path, runs: Sequence[RunSpec],
             scenario = case.get("identity", {}).get("scenario")
             if scenario != json.loads(json.dumps(run.scenario_identity())):  # JSON's types
                 continue
+            # a warm-started run has the scenario of its cold twin (study/warm_start.py)
+            if case["identity"].get("warm_start") != run.identity().get("warm_start"):
+                continue
             if completion_problem(folder) is not None:
                 continue
             frozen = Path(root) / f"fmus_{case['identity']['fmu_digest']}" / "code"

@@ -465,7 +465,55 @@ def timing_section(runs: list[StudyRun]) -> list[str]:
         )
     lines.append("")
     lines.append(f"Sum of the runs' wall times: {cpu / 60:.1f} process-minutes.")
+    lines += ["", *warm_start_lines(runs)]
     return lines
+
+
+def _fork_time(identity: dict[str, Any]) -> float:
+    """The fork time of a run's identity [s] (RunSpec.fork_time)."""
+    exchange = float(identity["base_step"]) * int(identity["flow_rate"])
+    return math.floor(float(identity["spin_up"]) / exchange + 1e-9) * exchange
+
+
+def warm_start_lines(runs: list[StudyRun]) -> list[str]:
+    """What the warm start (study/warm_start.py) saved, or would save, by the runs' own wall
+    times: a run's spin-up costs about its wall time times fork / simulated span (the LES
+    step costs the same throughout), and one spin-up per inflow and layout is paid once."""
+    forkable = [r for r in runs if not float(r.identity.get("snapshot_interval", 0.0))
+                and _fork_time(r.identity) > 0.0
+                and np.isfinite(r.run_info.get("wall_time_s", np.nan))]
+    if not forkable:
+        return []
+    warm = [r for r in forkable if r.identity.get("warm_start")]
+    groups: dict[tuple, list[float]] = {}
+    for r in (warm or forkable):
+        ident = r.identity
+        fork, stop = _fork_time(ident), float(ident["stop_time"])
+        span = stop - fork if ident.get("warm_start") else stop
+        key = (ident["flow_set"], ident["layout"], ident["seed"], fork)
+        groups.setdefault(key, []).append(float(r.run_info["wall_time_s"]) * fork / span)
+    skipped = sum(sum(c) for c in groups.values())
+    spent = sum(float(np.mean(c)) for c in groups.values())
+    forks = sorted({k[3] for k in groups})
+    at = ", ".join(f"{f:g}" for f in forks)
+    if warm:
+        return [f"**Warm start.** {len(warm)} runs forked at t = {at} s from {len(groups)} "
+                "greedy spin-ups (one per seed and layout, `helix-cosim study "
+                "--warm-start`); they skipped about "
+                f"{skipped / 60:.1f} process-minutes of spin-up, the spin-ups cost about "
+                f"{spent / 60:.1f}: {(skipped - spent) / 60:.1f} process-minutes saved (the "
+                "study log and study.json give the measured figures)."]
+    return [f"**Warm start: off.** Every run simulated its own spin-up. Forked from one "
+            f"greedy spin-up per seed and layout (`--warm-start`, to t = {at} s), the "
+            f"{len(forkable)} Case II and sweep runs would skip about {skipped / 60:.1f} "
+            f"process-minutes and pay {spent / 60:.1f} for {len(groups)} spin-ups: about "
+            f"{(skipped - spent) / 60:.1f} process-minutes saved (their own wall times "
+            "times fork / stop time, before each run's restore of the restart file, "
+            "docs/cosim.md \"Restart files\"). It is off by default because these "
+            "records were made cold: a warm start changes what the averaging window sees "
+            "(the case's controller starts at the fork, its wake still developing), so a "
+            "warm-started study is another study (other run identities, its own records "
+            "and report) and switching to it means rerunning every case."]
 
 
 def _settings_section(settings: StudySettings, note: str) -> list[str]:

@@ -606,11 +606,12 @@ def _run_locked(
         if spin_ups is not None:
             done = {o.run_id for o in outcomes if o.status == "completed"}
             entry["warm_start"] = saved = warm_start.wall_time_saved(
-                spin_ups, [r for r in todo if r.warm_start and r.run_id in done], digest)
+                spin_ups, [r for r in todo if r.warm_start and r.run_id in done], digest, root)
             log(f"study: warm start: {saved['forked_runs']} run(s) forked from "
                 f"{len(spin_ups.wall)} spin-up(s); wall time saved "
                 f"{saved['wall_time_saved_s'] / 60:.1f} min (spin-ups skipped "
-                f"{saved['spin_up_wall_saved_s'] / 60:.1f} min, simulated now "
+                f"{saved['spin_up_wall_saved_s'] / 60:.1f} min, restores "
+                f"{saved['restore_wall_s'] / 60:.1f} min, spin-ups simulated now "
                 f"{saved['spin_up_wall_spent_s'] / 60:.1f} min)")
         _update_study_file(
             root,

@@ -17,8 +17,12 @@ Layout under the study folder::
 The spin-up's identity is the greedy run's (scenario and FMU digest) with the fork time as
 stop time, so a new FMU build or other settings make a new spin-up and never reuse a file of
 another build (the restart file refuses that too). Wall time saved: each forked run skips
-the spin-up's simulated span, which costs about the spin-up's own wall time; the spin-ups
-simulated in the same invocation are subtracted (:func:`wall_time_saved`).
+the spin-up's simulated span, which costs about the spin-up's own wall time, and spends the
+restore of the restart file (its run.json: ``restart_from.restore_wall_s``); the spin-ups
+simulated in the same invocation are subtracted (:func:`wall_time_saved`). The study log
+prints it and study.json's invocation entry keeps it under ``warm_start``
+(``wall_time_saved_s``, ``spin_up_wall_saved_s``, ``restore_wall_s``,
+``spin_up_wall_spent_s``, ``forked_runs``, the spin-ups' wall times).
 """
 
 from __future__ import annotations
@@ -179,13 +183,27 @@ def prepare_spin_ups(runs: Sequence[RunSpec], root: Path, frozen: Path, digest: 
     return SpinUps(wall, simulated, failed)
 
 
-def wall_time_saved(spin_ups: SpinUps, forked: Sequence[RunSpec], digest: str
-                    ) -> dict[str, Any]:  # fmt: skip
+def _restore_wall(root: Path, run: RunSpec, digest: str) -> float:
+    """How long the forked run took to restore its restart file [s] (its run.json)."""
+    from helix_cosim.study.runner import run_folder_name
+
+    try:
+        info = json.loads((Path(root) / "runs" / run_folder_name(run, digest) / "run.json")
+                          .read_text())
+        return float(info["restart_from"]["restore_wall_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0
+
+
+def wall_time_saved(spin_ups: SpinUps, forked: Sequence[RunSpec], digest: str,
+                    root: Path) -> dict[str, Any]:  # fmt: skip
     """The study.json entry of the warm start: each forked run saved its spin-up's wall time
-    (it did not simulate [0, t_fork]); the spin-ups simulated now cost theirs once."""
+    (it did not simulate [0, t_fork]) less the time it took to restore the restart file;
+    the spin-ups simulated now (the restart file's writing included) cost theirs once."""
     gross = sum(spin_ups.wall.get(spin_up_name(r, digest), 0.0) for r in forked)
+    restore = sum(_restore_wall(root, r, digest) for r in forked)
     cost = sum(spin_ups.wall[n] for n in spin_ups.simulated)
     return {"spin_ups": dict(spin_ups.wall), "spin_ups_simulated": list(spin_ups.simulated),
             "spin_ups_failed": dict(spin_ups.failed), "forked_runs": len(forked),
-            "spin_up_wall_saved_s": gross, "spin_up_wall_spent_s": cost,
-            "wall_time_saved_s": gross - cost}
+            "spin_up_wall_saved_s": gross, "restore_wall_s": restore,
+            "spin_up_wall_spent_s": cost, "wall_time_saved_s": gross - restore - cost}
