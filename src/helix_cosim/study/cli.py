@@ -49,8 +49,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--warm-start",
         action="store_true",
         help="spin up the flow once per seed and layout (greedy) and fork every Case II "
-        "and sweep run from its restart file (docs/study.md, 'Warm start'); off by default: "
-        "the committed study was run cold",
+        "and sweep run from its restart file (docs/cosim.md 'Restart files', docs/study.md "
+        "'Run time'); off by default: the committed study was run cold",
     )
     p.add_argument(
         "--fmu-dir",
