@@ -19,7 +19,8 @@ Layout under the study folder::
 
     spinups/<flow set>_<layout>_s<seed>-<hash>/   the spin-up's results folder, restart.h5
                                                  and spinup.json (identity, wall time)
-    spinups/.partial/...                          a spin-up in progress
+    spinups/.partial/...                          a spin-up in progress (or failed)
+    spinups/.tmp/...                              its process's temporary files
     runs/.partial/<run>/warm_start.json           what the run's process forks from
 
 The spin-up's identity is the greedy run's (scenario and FMU digest) with the fork time as
@@ -71,11 +72,6 @@ def spin_up_name(run: RunSpec, digest: str) -> str:
     spin = spin_up_run(run)
     h = identity_hash({**run_identity(spin, digest), "spin_up_for": "warm start"})
     return f"{spin.flow_set}_{spin.layout}_s{spin.seed}-{h[:12]}"
-
-
-def restart_file(root: Path, run: RunSpec, digest: str) -> Path:
-    """The restart file a warm-started run forks from."""
-    return Path(root) / SPINUP_DIR / spin_up_name(run, digest) / RESTART_FILE
 
 
 def _spin_up_done(folder: Path) -> dict[str, Any] | None:
