@@ -190,3 +190,21 @@ def test_the_run_command_saves_and_forks_from_a_restart_file(
     err = capsys.readouterr().err
     assert str(restart) in err and "time step" in err
     assert not list((tmp_path / "bad").glob("*/run.json"))
+
+
+def test_a_restart_file_that_cannot_be_written_fails_the_run(fmu_dir: Path,
+                                                             tmp_path: Path) -> None:
+    """The restart file is written at the end of a completed run, before the recorder and
+    run.json take their status: a file that cannot be written fails the run, and the results
+    folder says so."""
+    from helix_cosim.cosim.errors import ResultsWriteError
+
+    raw = bem_scenario(fmu_dir, stop_time=1.0)
+    with pytest.raises(ResultsWriteError, match="cannot write the results"):
+        run_system(build_system(scenario_from_dict(raw, source="t")), tmp_path / "run",
+                   save_restart=tmp_path / "no such folder" / "r.h5")
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["status"] == "failed" and "cannot write the results" in info["error"]
+    assert info["simulated_time_s"] == pytest.approx(1.0)
+    assert open_timeseries(tmp_path / "run").attrs["status"] == "failed"
+    assert not (tmp_path / "run" / "summary.json").exists()

@@ -41,9 +41,9 @@ import numpy as np
 
 from helix_cosim import __version__
 from helix_cosim.cosim.errors import ScenarioError, SimulationError
+from helix_cosim.cosim.farm import FarmSystem, WiredUnit
 from helix_cosim.cosim.master import Master
 from helix_cosim.cosim.recorder import Recorder
-from helix_cosim.cosim.wiring import System, WiredUnit
 
 #: the ``format`` attribute of a restart file, and its version
 FORMAT = "helix-cosim restart"
@@ -80,8 +80,8 @@ def unit_identity(unit: WiredUnit, digests: dict[Path, str] | None = None) -> di
         if digests is not None:
             digests[path] = sha
     return {"role": unit.spec.role, "fmu": path.name, "model": unit.info.model_name,
-            "guid": unit.info.guid, "sha256": sha, "rate": unit.spec.rate,
-            "parameters": {k: _plain(v) for k, v in sorted(unit.spec.parameters.items())},
+            "guid": unit.info.guid, "sha256": sha, "rate": unit.rate,
+            "parameters": {k: _plain(v) for k, v in sorted(unit.parameters.items())},
             "constants": {k: _plain(v) for k, v in sorted(unit.constants.items())}}
 
 
@@ -93,7 +93,7 @@ def _plain(v: Any) -> Any:
 
 
 # -- writing ----------------------------------------------------------------------------------
-def write_restart(path: Path, master: Master, recorder: Recorder, system: System) -> Path:
+def write_restart(path: Path, master: Master, recorder: Recorder, system: FarmSystem) -> Path:
     """Write the co-simulation state now (after a macro step) to ``path`` (atomically).
     Returns the path. Raises SimulationError if an FMU refuses to give its state."""
     path = Path(path)
@@ -109,7 +109,7 @@ def write_restart(path: Path, master: Master, recorder: Recorder, system: System
                         "scenario_source": str(system.scenario.source)})
         units = f.create_group("units")
         for i, (w, u) in enumerate(zip(system.units, master.units, strict=True)):
-            g = units.create_group(w.spec.name)
+            g = units.create_group(w.name)
             g.attrs["identity"] = json.dumps(unit_identity(w, digests), sort_keys=True)
             g.attrs["tracked"] = json.dumps(master.tracked_names[i])
             g.create_dataset("outputs", data=master.outputs[i])
@@ -216,7 +216,7 @@ def _identity_difference(saved: dict[str, Any], now: dict[str, Any]) -> tuple[st
     return None
 
 
-def check_restart(restart: Restart, system: System) -> dict[str, bool]:
+def check_restart(restart: Restart, system: FarmSystem) -> dict[str, bool]:
     """Which units of ``system`` the restart restores (name -> True) and which start fresh
     (False: controllers whose identity differs). Raises RestartError naming the file and
     the first difference that a fork cannot bridge."""
@@ -228,14 +228,14 @@ def check_restart(restart: Restart, system: System) -> dict[str, bool]:
     if restart.algorithm != sim.algorithm:
         raise RestartError(src, "master algorithm", f"{restart.algorithm!r} in the restart "
                            f"file, {sim.algorithm!r} here")
-    names = [w.spec.name for w in system.units]
+    names = [w.name for w in system.units]
     missing = [n for n in restart.units if n not in names]
     added = [n for n in names if n not in restart.units
              and system.unit(n).spec.role != "controller"]
     if missing or added:
         raise RestartError(src, "layout", f"units {', '.join(missing) or '-'} only in the "
                            f"restart file, {', '.join(added) or '-'} only here")
-    rates = [w.spec.rate for w in system.units]
+    rates = [w.rate for w in system.units]
     cycle = math.lcm(*rates) if rates else 1
     if restart.step_index % cycle:
         raise RestartError(src, "fork time", f"t = {restart.time:g} s (step "
@@ -247,7 +247,7 @@ def check_restart(restart: Restart, system: System) -> dict[str, bool]:
     restored: dict[str, bool] = {}
     digests: dict[Path, str] = {}
     for w in system.units:
-        name = w.spec.name
+        name = w.name
         saved = restart.units.get(name)
         if saved is None:  # a controller the spin-up did not have
             restored[name] = False
@@ -264,12 +264,12 @@ def check_restart(restart: Restart, system: System) -> dict[str, bool]:
     return restored
 
 
-def _check_snapshots(restart: Restart, system: System) -> None:
+def _check_snapshots(restart: Restart, system: FarmSystem) -> None:
     """The flow's plane snapshots go to one file per results folder: a forked run would
     continue a file that is not in its folder, so a flow with snapshots is refused."""
     for w in system.units:
-        if w.spec.role == "flow" and float(w.spec.parameters.get("snapshot_interval", 0.0)):
-            raise RestartError(str(restart.path), f"unit {w.spec.name} snapshot_interval",
+        if w.spec.role == "flow" and float(w.parameters.get("snapshot_interval", 0.0)):
+            raise RestartError(str(restart.path), f"unit {w.name} snapshot_interval",
                                "a flow with plane snapshots cannot be forked (its snapshot "
                                "file stays with the spin-up); set snapshot_interval = 0 or "
                                "run without the restart file")
@@ -289,14 +289,14 @@ def restore_master(master: Master, restart: Restart, restored: dict[str, bool],
             u.failed = True
             raise SimulationError(t, f"could not instantiate {u.name} ({u.info.path}): "
                                      f"{exc}; {u.last_error()}") from exc
-        if restored[w.spec.name]:
+        if restored[w.name]:
             master._call(u, "fmi2SetFMUstate (restart file)", _set_state, u,
-                         restart.units[w.spec.name].state)
-    fresh = [i for i, w in enumerate(master.system.units) if not restored[w.spec.name]]
+                         restart.units[w.name].state)
+    fresh = [i for i, w in enumerate(master.system.units) if not restored[w.name]]
     for i, w in enumerate(master.system.units):
-        if restored[w.spec.name]:
+        if restored[w.name]:
             master._call(master.units[i], "getReal", master._refresh, i)
-            _check_exact(master, i, restart.units[w.spec.name], restart.path)
+            _check_exact(master, i, restart.units[w.name], restart.path)
     if fresh:
         master.initialize(units=fresh)
     for plans in master.plans:  # every input is resent at the first step
