@@ -79,12 +79,15 @@ def finish_observers(observers: Sequence[Observer], master: Master, outcome: Run
 
 
 class RecordingObserver(Observer):
-    """Samples the recorder's signals at t = 0 and every ``every`` base steps; at the end it
-    stamps the status (and error) into the file's attributes and flushes it."""
+    """Samples the recorder's signals at the start (t = 0; not with ``sample_at_start``
+    False: a run forked from a restart file, whose recorder holds the samples up to the
+    fork) and every ``every`` base steps; at the end it stamps the status (and error) into
+    the file's attributes and flushes it."""
 
-    def __init__(self, recorder: Recorder, every: int) -> None:
+    def __init__(self, recorder: Recorder, every: int, sample_at_start: bool = True) -> None:
         self.recorder = recorder
         self.every = every
+        self.sample_at_start = sample_at_start
         self._pick: list[tuple[int, int]] = []
 
     def _sample(self, master: Master) -> None:
@@ -93,7 +96,8 @@ class RecordingObserver(Observer):
 
     def on_start(self, master: Master) -> None:
         self._pick = [master.output_index(u, v) for u, v in self.recorder.signals]
-        self._sample(master)
+        if self.sample_at_start:
+            self._sample(master)
 
     def on_step(self, t: float, master: Master) -> None:
         if master.step_index % self.every == 0:

@@ -16,7 +16,9 @@ renames that folder into place when it ends, so the folder never mixes two runs'
 * ``summary.json`` - per turbine mean power, thrust and their variance, pitch activity;
 * ``SystemStructure.ssd`` - the wired system as SSP 1.0 (FMU sources: absolute paths);
 * ``SystemStructure.ssp`` - the same as a self-contained SSP archive (FMUs inside);
-* ``scenario.toml`` - a copy of the input file.
+* ``scenario.toml`` - a copy of the input file;
+* ``restart.h5`` - with ``save_restart``: the full co-simulation state at the stop time, to
+  fork other runs from (``restart_from``; cosim/restart.py, docs/cosim.md "Restart files").
 
 SIGINT and SIGTERM stop a run at the next macro step: the results so far are written with
 status "interrupted" and the time reached, and :class:`RunInterrupted` is raised (the CLI
@@ -63,6 +65,14 @@ from helix_cosim.cosim.observers import (
     finish_observers,
 )
 from helix_cosim.cosim.recorder import Recorder
+from helix_cosim.cosim.restart import (
+    Restart,
+    check_restart,
+    read_restart,
+    restore_master,
+    restore_recorder,
+    write_restart,
+)
 from helix_cosim.cosim.scenario import Scenario, load_scenario
 from helix_cosim.cosim.ssp import write_ssd, write_ssp
 
@@ -72,6 +82,8 @@ RUN_JSON_REFRESH_S = 20.0
 HEARTBEAT_S = 5.0
 #: a "running" run.json whose heartbeat is older than this is "stale" (its writer died) [s]
 STALE_AFTER_S = 30.0
+#: the restart file of ``run_scenario(save_restart=True)`` in the results folder
+RESTART_FILE = "restart.h5"
 #: folder names that a run may write (the scenario name): no path parts, not hidden
 _RESERVED_NAMES = ("", ".", "..")
 
@@ -382,32 +394,81 @@ def _write_failure(folder: Path, recorder: Recorder, t: float, exc: OSError) -> 
                              f"{what}")
 
 
+class RestartWriter(Observer):
+    """Writes the restart file of a completed run (cosim/restart.py) at its end. It comes
+    first among the observers: the FMUs are still alive then, and a restart file that
+    cannot be written fails the run before the recorder and run.json stamp its status (an
+    OSError as a ResultsWriteError, through finish_observers; an FMU that refuses its state
+    as that SimulationError)."""
+
+    def __init__(self, path: Path, recorder: Recorder, system: FarmSystem) -> None:
+        self.path = Path(path)
+        self.recorder = recorder
+        self.system = system
+
+    def on_finish(self, outcome: RunOutcome, master: Master) -> None:
+        if outcome.status != "completed":
+            return
+        try:
+            write_restart(self.path, master, self.recorder, self.system)
+        except SimulationError as exc:
+            outcome.status, outcome.error, outcome.failure = "failed", str(exc), exc
+
+
 def _run_observed(master: Master, observers: list[Observer], stop: _StopRequest,
-                  n_steps: int, folder: Path) -> None:
-    """Instantiate and initialise (the flow writes into ``folder/flow``), then step to the
-    stop time with the observers; a stop request ends the run after a macro step."""
+                  n_steps: int, folder: Path,
+                  fork: tuple[Restart, dict[str, bool]] | None = None,
+                  run_file: RunFile | None = None) -> None:  # fmt: skip
+    """Instantiate and initialise (the flow writes into ``folder/flow``), or restore the
+    state of the restart file of ``fork`` (its restore time noted in ``run_file``), then
+    step to the stop time with the observers; a stop request ends the run after a macro
+    step."""
+    wall0 = _time.perf_counter()
     with _flow_output_folder(folder):
-        master.instantiate(n_steps * master.h)
-        master.initialize()
-    master.run(n_steps, observers, check=stop.check)
+        if fork is None:
+            master.instantiate(n_steps * master.h)
+            master.initialize()
+        else:
+            restore_master(master, fork[0], fork[1], n_steps * master.h)
+            if run_file is not None:
+                info = dict(run_file.info["restart_from"])
+                run_file.update(restart_from={**info,
+                                              "restore_wall_s": _time.perf_counter() - wall0})
+    master.run(n_steps - master.step_index, observers, check=stop.check)
 
 
 def run_system(system: FarmSystem, folder: Path, progress: bool | None = None,
-               observers: Sequence[Observer] = ()) -> RunResult:
+               observers: Sequence[Observer] = (), restart_from: Path | None = None,
+               save_restart: Path | None = None) -> RunResult:  # fmt: skip
     """Simulate an expanded scenario into ``folder`` (created if needed; :func:`run_scenario`
-    gives it a fresh one): set up the results folder and the observers (recorder, summary,
-    the user's ``observers``, run.json, progress bar), run the master loop, and finish the
-    observers with how it ended. Raises RunInterrupted after SIGINT/SIGTERM,
-    ResultsWriteError when the folder stopped taking writes, SimulationError for a failed
-    run, each after writing what it could."""
+    gives it a fresh one): set up the results folder and the observers (restart writer,
+    recorder, summary, the user's ``observers``, run.json, progress bar), run the master
+    loop, and finish the observers with how it ended. Raises RunInterrupted after
+    SIGINT/SIGTERM, ResultsWriteError when the folder stopped taking writes, SimulationError
+    for a failed run, each after writing what it could.
+
+    ``restart_from``: a restart file (cosim/restart.py) to fork from: the run starts at its
+    time, with its samples before; RestartError before anything runs if it does not fit.
+    ``save_restart``: where to write the restart file of the completed run's end
+    (:class:`RestartWriter`)."""
     scenario = system.scenario
     sim = scenario.simulation
     n_steps = int(round(sim.stop_time / sim.base_step))
     rec_every = int(round(sim.record_interval / sim.base_step))
+    fork = None
+    if restart_from is not None:
+        restart = read_restart(restart_from)
+        fork = (restart, check_restart(restart, system))
     master = Master(system)
     recorder = _make_recorder(system, folder, n_steps // rec_every + 1)
+    if fork is not None:
+        restore_recorder(recorder, fork[0])
 
     run_file = RunFile(folder, _run_info(system))
+    if fork is not None:
+        run_file.info["restart_from"] = {
+            "file": str(Path(restart_from).resolve()), "time_s": fork[0].time,
+            "fresh_units": sorted(n for n, kept in fork[1].items() if not kept)}
     try:
         _write_inputs(system, folder)
         run_file.update()
@@ -415,8 +476,12 @@ def run_system(system: FarmSystem, folder: Path, progress: bool | None = None,
         raise _write_failure(folder, recorder, 0.0, exc) from None
     run_file.start_heartbeat()
     summary = SummaryObserver(recorder, scenario, folder)
-    chain: list[Observer] = [RecordingObserver(recorder, rec_every), summary, *observers,
-                             RunFileObserver(run_file)]
+    # a forked run's recorder holds the restart file's samples up to the fork, that one too
+    chain: list[Observer] = [RecordingObserver(recorder, rec_every,
+                                               sample_at_start=fork is None),
+                             summary, *observers, RunFileObserver(run_file)]
+    if save_restart is not None:  # first: the FMUs are alive, the status not yet stamped
+        chain.insert(0, RestartWriter(save_restart, recorder, system))
     bar = _progress(n_steps, sim.progress if progress is None else progress, scenario.name)
     if bar is not None:
         chain.append(ProgressObserver(bar, n_steps))
@@ -424,7 +489,7 @@ def run_system(system: FarmSystem, folder: Path, progress: bool | None = None,
     outcome = RunOutcome(status="failed")
     with _StopRequest() as stop:
         try:
-            _run_observed(master, chain, stop, n_steps, folder)
+            _run_observed(master, chain, stop, n_steps, folder, fork, run_file)
             outcome.status = "completed"
         except RunInterrupted as exc:
             outcome.status, outcome.error, outcome.failure = "interrupted", str(exc), exc
@@ -540,14 +605,20 @@ def _publish(staging: Path, final: Path) -> None:
 def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None = None,
                  overrides: dict[str, Any] | None = None,
                  progress: bool | None = None, overwrite: bool = False,
-                 observers: Sequence[Observer] = ()) -> RunResult:
+                 observers: Sequence[Observer] = (),
+                 restart_from: str | Path | None = None,
+                 save_restart: bool = False) -> RunResult:
     """Load (if a path), validate and run a scenario into ``<output_dir>/<name>``;
     ``observers`` (:mod:`helix_cosim.cosim.observers`) watch the run besides the built-in
     ones.
 
-    Raises ScenarioError (bad input) or ResultsFolderError (the folder exists and not
-    ``overwrite``, or another run holds it) before running; SimulationError (and its
-    RunInterrupted, ResultsWriteError) after writing the partial results."""
+    ``restart_from``: fork from this restart file; ``save_restart``: write
+    ``<results>/restart.h5`` at the stop time (:func:`run_system`).
+
+    Raises ScenarioError (bad input, a restart file that does not fit: RestartError) or
+    ResultsFolderError (the folder exists and not ``overwrite``, or another run holds it)
+    before running; SimulationError (and its RunInterrupted, ResultsWriteError) after
+    writing the partial results."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides=overrides)
     check_plain_name(scenario.name, scenario.source)
@@ -557,7 +628,10 @@ def run_scenario(scenario: Scenario | str | Path, output_dir: str | Path | None 
     with results_lock(base, scenario.name):
         staging = _prepare_staging(base, scenario.name, overwrite)
         try:
-            result = run_system(system, staging, progress=progress, observers=observers)
+            result = run_system(
+                system, staging, progress=progress, observers=observers,
+                restart_from=Path(restart_from).resolve() if restart_from else None,
+                save_restart=staging / RESTART_FILE if save_restart else None)
         except BaseException:
             if (staging / "run.json").is_file():  # it ran: the partial results replace
                 try:

@@ -37,6 +37,12 @@ process, or its task: a worker that died) fails that run only. On Linux a run pr
 with its worker and the local workers with the study process, so no orphan writes into a
 folder a later study owns; on SIGINT/SIGTERM the study stops its runs (each writes status
 "interrupted") before it writes study.json.
+
+With the warm start (``RunSpec.warm_start``, study/warm_start.py) the greedy spin-ups are
+tasks too, in ``spinups/``, submitted ahead of the runs; a fork's task depends on its
+spin-up's task (it gets that task's result, the restart file, as an argument), so it starts
+after it, and fails with it. study.json's invocation entry keeps the wall time saved
+(``warm_start``).
 """
 
 from __future__ import annotations
@@ -57,6 +63,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from helix_cosim.study import warm_start
 from helix_cosim.study.cases import RunSpec, StudySettings
 from helix_cosim.study.cluster import open_client, scheduler_address_problem, worker_threads
 from helix_cosim.study.progress import RunProgress, StudyProgress
@@ -516,10 +523,11 @@ def _run_locked(
 
     previous = signal.signal(signal.SIGTERM, _terminate)
     interrupted = True
+    spin_ups: warm_start.SpinUps | None = None
     try:
         if todo:
-            n_workers = _dispatch(todo, root, frozen, digest, code_dir, n_local, scheduler,
-                                  log, on_completed, outcomes)  # fmt: skip
+            n_workers, spin_ups = _dispatch(todo, root, frozen, digest, code_dir, n_local,
+                                            scheduler, log, on_completed, outcomes)  # fmt: skip
         interrupted = False
     except StudyInterrupted:
         raise
@@ -527,15 +535,34 @@ def _run_locked(
         raise StudyInterrupted(signal.SIGINT) from None
     finally:  # interrupted: the runs still going were stopped; their partial folders are redone
         signal.signal(signal.SIGTERM, previous)
+        entry = _invocation(started, n_workers, outcomes, interrupted)
+        if spin_ups is not None:
+            entry["warm_start"] = _warm_start_entry(spin_ups, todo, outcomes, root, digest, log)
         _update_study_file(
             root,
             settings,
             digest,
-            _invocation(started, n_workers, outcomes, interrupted),
+            entry,
             {r.run_id: run_folder_name(r, digest) for r in runs},
             note,
         )
     return outcomes
+
+
+def _warm_start_entry(spin_ups: warm_start.SpinUps, todo: Sequence[RunSpec],
+                      outcomes: list[RunOutcome], root: Path, digest: str,
+                      log: Callable[[str], None]) -> dict[str, Any]:  # fmt: skip
+    """study.json's record of the warm start (warm_start.wall_time_saved), logged too."""
+    done = {o.run_id for o in outcomes if o.status == "completed"}
+    forked = [r for r in todo if r.warm_start and r.run_id in done]
+    saved = warm_start.wall_time_saved(spin_ups, forked, digest, root)
+    log(f"study: warm start: {saved['forked_runs']} run(s) forked from "
+        f"{len(spin_ups.wall)} spin-up(s); wall time saved "
+        f"{saved['wall_time_saved_s'] / 60:.1f} min (spin-ups skipped "
+        f"{saved['spin_up_wall_saved_s'] / 60:.1f} min, restores "
+        f"{saved['restore_wall_s'] / 60:.1f} min, spin-ups simulated now "
+        f"{saved['spin_up_wall_spent_s'] / 60:.1f} min)")
+    return saved
 
 
 def _dispatch(
@@ -549,25 +576,34 @@ def _dispatch(
     log: Callable[[str], None],
     on_completed: Callable[[RunOutcome], None] | None,
     outcomes: list[RunOutcome],
-) -> int:
-    """Submit every run of ``todo`` as a Dask task, judge each as its task ends (appending to
-    ``outcomes``), log progress; on an interrupt stop the runs still going before the
-    interrupt goes on. Returns the worker threads the runs had."""
+) -> tuple[int, warm_start.SpinUps | None]:
+    """Submit every run of ``todo`` as a Dask task (after the warm start's spin-ups, on which
+    the forks depend), judge each as its task ends (appending to ``outcomes``), log
+    progress; on an interrupt stop the runs still going before the interrupt goes on.
+    Returns the worker threads the runs had and the spin-ups' bookkeeping (None: no run
+    warm-starts)."""
     with open_client(scheduler, n_local, log) as client:
         from distributed import Event
 
         n_workers = worker_threads(client)
         stop = Event(f"helix-study-stop-{uuid.uuid4().hex}", client=client)
+        spin_ups, spin_args, spin_pending = None, {}, {}
+        if any(r.warm_start for r in todo):  # their spin-ups first: top priority
+            spin_args, spin_pending, spin_ups = warm_start.submit_spin_ups(
+                client, todo, root, frozen, digest, code_dir, stop.name, len(todo), log)
         futures = {}
         for i, r in enumerate(todo):  # the study's order: the dearest runs first
             name = run_folder_name(r, digest)
             # an interrupted attempt's folder goes now (we hold the lock): a partial folder
             # then means that the run's task has started
             shutil.rmtree(root / "runs" / ".partial" / name, ignore_errors=True)
+            fork = {}  # a warm-started run waits for its spin-up's task and forks from it
+            if r.warm_start:
+                fork["spin_up"] = spin_args[warm_start.spin_up_name(r, digest)]
             futures[client.submit(
                 execute_run, str(root), name, r.scenario_dict(frozen), str(code_dir), stop.name,
                 key=f"helix-run-{name}-{uuid.uuid4().hex[:8]}", priority=len(todo) - i,
-                pure=False, retries=0,
+                pure=False, retries=0, **fork,
             )] = r  # fmt: skip
         progress = StudyProgress(
             {r.run_id: r.stop_time for r in todo},
@@ -577,8 +613,10 @@ def _dispatch(
         next_progress = time.perf_counter() + PROGRESS_SECONDS
         pending = dict(futures)
         try:
-            while pending:
+            while pending or spin_pending:
                 time.sleep(POLL_SECONDS)
+                for future in [f for f in spin_pending if f.done()]:
+                    warm_start.book_spin_up(spin_pending.pop(future), future, spin_ups, log)
                 for future in [f for f in pending if f.done()]:
                     run = pending.pop(future)
                     out = _finish(run, root, digest, *_task_result(future))
@@ -593,9 +631,9 @@ def _dispatch(
                     log(progress.line(running))
                     next_progress = time.perf_counter() + PROGRESS_SECONDS
         except BaseException:
-            _stop(client, stop, pending, root, digest, outcomes)
+            _stop(client, stop, pending, root, digest, outcomes, list(spin_pending))
             raise
-    return n_workers
+    return n_workers, spin_ups
 
 
 def _report(out: RunOutcome, n_todo: int, outcomes: list[RunOutcome], progress: StudyProgress,
@@ -615,19 +653,22 @@ def _report(out: RunOutcome, n_todo: int, outcomes: list[RunOutcome], progress: 
 
 
 def _stop(client: Any, stop: Any, pending: dict[Any, RunSpec], root: Path, digest: str,
-          outcomes: list[RunOutcome]) -> None:  # fmt: skip
+          outcomes: list[RunOutcome], spin_ups: Sequence[Any] = ()) -> None:  # fmt: skip
     """Stop the runs still going: set the stop event (each task sends SIGTERM to its run,
     which writes 'interrupted' and exits), wait for their tasks, cancel the queued ones. A
-    run that completed meanwhile is kept; the others stay in runs/.partial, redone later."""
+    run that completed meanwhile is kept; the others stay in runs/.partial, redone later.
+    ``spin_ups``: the warm start's spin-up tasks still going, stopped the same way (a
+    stopped spin-up stays in spinups/.partial, redone later)."""
     try:
         stop.set()
         queued = [f for f in pending if f.status == "pending"
                   and _run_progress(root, run_folder_name(pending[f], digest)) is None]
-        client.cancel(queued)  # not started yet
+        client.cancel(queued)  # not started yet (a fork waiting for its spin-up too)
         t_end = time.monotonic() + STOP_GRACE_SECONDS + 30.0
-        while any(not f.done() for f in pending) and time.monotonic() < t_end:
+        while (any(not f.done() for f in [*pending, *spin_ups])
+               and time.monotonic() < t_end):  # fmt: skip
             time.sleep(POLL_SECONDS)
-        client.cancel(list(pending))
+        client.cancel([*pending, *spin_ups])
     except Exception:  # noqa: BLE001, S110 - the cluster is going away: the runs die with it
         pass
     for run in pending.values():  # keep a run that completed while the others stopped
