@@ -181,7 +181,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         write_study_file,
     )
     from helix_cosim.study.report import analyze_study
-    from helix_cosim.study.runner import StudyBusy, StudyInterrupted, run_study
+    from helix_cosim.study.resume import simulate_unrecorded
 
     def log(message: str) -> None:
         print(f"{time.strftime('%H:%M:%S')} {message}", flush=True)
@@ -210,39 +210,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     write_study_file(records, settings, runs, args.note)
     failed = []
     if not args.no_run:
-        done = recorded(records, runs)
-        todo = [r for r in runs if r.run_id not in done]
-        log(f"study: {len(runs)} runs, {len(done)} with a record in {records}, "
-            f"{len(todo)} to simulate")  # fmt: skip
-        by_id = {r.run_id: r for r in todo}
-        t0 = time.perf_counter()
-        try:
-            outcomes = run_study(
-                todo,
-                args.output_dir,
-                args.fmu_dir,
-                workers=args.workers,
-                scheduler=args.scheduler,
-                note=args.note,
-                log=log,
-                on_completed=lambda o: collect_records(args.output_dir, records,
-                                                       [by_id[o.run_id]], log),  # fmt: skip
-            ) if todo else []
-        except (StudyBusy, ValueError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        except StudyInterrupted as exc:
-            print(f"study {exc} (finished runs kept and recorded; run again to resume)",
-                  file=sys.stderr)  # fmt: skip
-            return exc.exit_code
-        print(f"simulations: {(time.perf_counter() - t0) / 60:.1f} min wall")
-        failed = [o for o in outcomes if o.status == "failed"]
-        if failed:
-            print(
-                f"{len(failed)} run(s) failed: {', '.join(o.run_id for o in failed)} "
-                "(partial results in runs/.failed; run again to retry)",
-                file=sys.stderr,
-            )
+        code, failed = simulate_unrecorded(
+            "study", runs, records, args.output_dir, args.fmu_dir, workers=args.workers,
+            scheduler=args.scheduler, note=args.note, log=log)  # fmt: skip
+        if code is not None:
+            return code
     if not args.no_report:
         report = analyze_study(records, args.docs_dir, note=args.note)
         print(f"report: {report}; records: {records} (commit them)")

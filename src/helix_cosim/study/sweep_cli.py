@@ -94,10 +94,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         RUNS_SUBDIR,
         collect_records,
         read_records,
-        recorded,
         write_study_file,
     )
-    from helix_cosim.study.runner import StudyBusy, StudyInterrupted, run_study
+    from helix_cosim.study.resume import simulate_unrecorded
     from helix_cosim.study.sweep import SweepGrid, sweep_runs, sweep_table, write_sweep_table
     from helix_cosim.study.sweep_figures import sweep_maps
 
@@ -119,29 +118,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     write_study_file(records, settings, runs, note="helix-cosim sweep")
     failed = []
     if not args.no_run:
-        done = recorded(records, runs)
-        todo = [r for r in runs if r.run_id not in done]
-        log(f"sweep: {len(runs)} runs, {len(done)} with a record in {records}, "
-            f"{len(todo)} to simulate")  # fmt: skip
-        by_id = {r.run_id: r for r in todo}
-        try:
-            outcomes = run_study(
-                todo, args.output_dir, args.fmu_dir, workers=args.workers,
-                scheduler=args.scheduler, note="helix-cosim sweep", log=log,
-                on_completed=lambda o: collect_records(args.output_dir, records,
-                                                       [by_id[o.run_id]], log),
-            ) if todo else []  # fmt: skip
-        except (StudyBusy, ValueError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        except StudyInterrupted as exc:
-            print(f"sweep {exc} (finished runs kept and recorded; run again to resume)",
-                  file=sys.stderr)  # fmt: skip
-            return exc.exit_code
-        failed = [o for o in outcomes if o.status == "failed"]
-        if failed:
-            print(f"{len(failed)} run(s) failed: {', '.join(o.run_id for o in failed)} "
-                  "(partial results in runs/.failed; run again to retry)", file=sys.stderr)
+        code, failed = simulate_unrecorded(
+            "sweep", runs, records, args.output_dir, args.fmu_dir, workers=args.workers,
+            scheduler=args.scheduler, note="helix-cosim sweep", log=log)  # fmt: skip
+        if code is not None:
+            return code
     wanted = {r.run_id: r.config_hash() for r in runs}
     have = [r for r in read_records(Path(records) / RUNS_SUBDIR)
             if wanted.get(r.meta.get("run_id")) == r.meta.get("config_hash")]  # fmt: skip
