@@ -18,7 +18,10 @@ steps), every base step recorded, once with each master algorithm; two flow poin
 are recorded too, so a point block also travels through the recorded (read every step) path.
 
 One deliberate change since the reference: the turbines' generator power at t = 0 (the
-first sample), see the test.
+first sample), see the test. The reference was then written again (same command, from the
+working tree) when the coupled rotor's tip/root-loss form changed (turbine/coupled.py, a
+model change: T1's thrust at 4 s +6.6 %); until that change the series had stayed
+bit-identical to 6c2ed58's through the FMI batching and every later commit.
 """
 
 from __future__ import annotations

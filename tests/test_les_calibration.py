@@ -102,30 +102,51 @@ def test_les_uniform_disk_matches_momentum_theory_once_corrected() -> None:
     assert u_theory < corrected < 1.03 * u_theory
 
 
-def ideal_disk_coupled_operating_point(wind: float = WIND) -> tuple[float, float, float]:
+def ideal_disk_coupled_operating_point(
+    wind: float = WIND, n_radial: int = N_RADIAL, tip_loss: str = "momentum"
+) -> tuple[float, float, float]:
     """Greedy steady state of the coupled turbine's blade-element force model on an ideal
     momentum-theory disk (annulus momentum, axial and swirl): (rotor speed [rad/s],
     aero power [W], thrust [N]). What a perfectly calibrated flow would give."""
     props = load_turbine()
-    grid = make_actuator_grid(props.root_radius, props.tip_radius, N_RADIAL, 1)
+    grid = make_actuator_grid(props.root_radius, props.tip_radius, n_radial, 1)
     rotor = CoupledRotor(props, grid)
     r, n_b = grid.radius, props.n_blades
 
     def loads(omega: float):  # noqa: ANN202
         u, swirl = np.full(r.size, 0.75 * wind), np.zeros(r.size)
+        q = np.zeros((r.size, 1))  # the load that induced u (none at first)
         for _ in range(200):  # damped fixed point of annulus momentum
             ld = rotor.loads(u[:, None], swirl[:, None], np.zeros((r.size, 1)), omega,
-                             np.zeros(1), props.air_density)  # fmt: skip
-            q = n_b * ld.fn[:, 0] / (2.0 * np.pi * r)
+                             np.zeros(1), props.air_density, tip_loss=tip_loss,
+                             annulus_load=q)  # fmt: skip
+            q_new = rotor.annulus_load(ld)
             qt = n_b * ld.ft[:, 0] / (2.0 * np.pi * r)
-            u_new = momentum_disk_velocity(q, wind, props.air_density)
+            u_new = momentum_disk_velocity(q_new[:, 0], wind, props.air_density)
             u = 0.5 * (u + u_new)
             swirl = 0.5 * (swirl + qt / (2.0 * props.air_density * u_new))
+            q = 0.5 * (q + q_new)
         return ld
 
     omega = brentq(lambda w: loads(w).torque - props.k_opt * w * w, 0.5, 1.0, xtol=1e-6)
     ld = loads(omega)
     return omega, ld.torque * omega, ld.thrust
+
+
+@pytest.mark.parametrize("n_radial, tolerance", [(N_RADIAL, 0.01), (32, 0.005)])
+def test_coupled_force_model_on_an_ideal_disk_reproduces_bem(n_radial, tolerance) -> None:
+    """The tip/root-loss form of the coupled rotor (blade-local velocity from BEM's momentum
+    balance) on a momentum-theory disk: BEM's greedy power and thrust, up to the actuator
+    grid's radial discretisation (16 annuli in the FMUs), converging with more annuli."""
+    bem = steady_operating_point(BEMRotor(load_turbine()), WIND)
+    omega, power, thrust = ideal_disk_coupled_operating_point(n_radial=n_radial)
+    assert power == pytest.approx(bem.aero_power, rel=tolerance)
+    assert thrust == pytest.approx(bem.thrust, rel=tolerance)
+    assert omega == pytest.approx(bem.rotor_speed, rel=tolerance)
+    # the older form (sampled u, forces x F) misses BEM's thrust by 4 %: what changed
+    _, _, thrust_force_form = ideal_disk_coupled_operating_point(n_radial=n_radial,
+                                                                 tip_loss="force")
+    assert thrust_force_form < (1.0 - 0.03) * bem.thrust
 
 
 COARSE = {"nx": 64, "ny": 32, "nz": 24, "dx": 40.0, "dy": 40.0, "dz": 40.0}

@@ -7,8 +7,14 @@ import pytest
 
 from helix_cosim.turbine.bem import BEMRotor
 from helix_cosim.turbine.blade import interpolate_blade
-from helix_cosim.turbine.coupled import CoupledRotor, make_actuator_grid, mbc_pitch_at_azimuth
+from helix_cosim.turbine.coupled import (
+    CoupledRotor,
+    blade_axial_velocity,
+    make_actuator_grid,
+    mbc_pitch_at_azimuth,
+)
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
+from helix_cosim.turbine.properties import load_turbine
 
 N_R, N_AZ = 16, 32
 
@@ -49,15 +55,57 @@ def test_point_forces_match_bem_for_bem_induced_flow(props, grid):
     ld, u, v, w = bem_induced_velocities(props, grid, u_inf, omega)
     rotor = CoupledRotor(props, grid)
     pitch = np.zeros(N_AZ)
-    pl = rotor.loads(u, v, w, omega, pitch, props.air_density, tip_root_loss=False)
+    pl = rotor.loads(u, v, w, omega, pitch, props.air_density, tip_loss="none")
     # Same relative velocity and polars -> the same force per unit length.
     assert np.allclose(pl.fn, ld.elements.fn[0][:, None], rtol=1e-9)
     assert np.allclose(pl.ft, ld.elements.ft[0][:, None], rtol=1e-9)
     assert pl.thrust == pytest.approx(ld.thrust, rel=1e-9)
     assert pl.torque == pytest.approx(ld.torque, rel=1e-9)
-    # With the loss factor the forces scale by F(phi) at the same inflow angle.
-    pl_f = rotor.loads(u, v, w, omega, pitch, props.air_density)
+    # The older force form scales the forces by F(phi) at the same inflow angle.
+    pl_f = rotor.loads(u, v, w, omega, pitch, props.air_density, tip_loss="force")
     assert np.allclose(pl_f.fn, pl.fn * ld.elements.loss[0][:, None], rtol=1e-9)
+
+
+@pytest.mark.parametrize("u_inf, omega", [(9.0, 0.74), (6.0, 0.55), (11.0, 0.9)])
+def test_momentum_tip_loss_recovers_bem_from_the_annulus_average(props, grid, u_inf, omega):
+    """The flow resolves the annulus: give the coupled rotor the annulus-average velocity a
+    momentum disk carrying BEM's loads would have, u (U - u) = q / (2 rho), and BEM's load
+    per area q; the blade-local velocity (Prandtl factor, Buhl branch) and the loads must be
+    BEM's own, at every radius, in the momentum and the Buhl region."""
+    ld, u_blade, v, w = bem_induced_velocities(props, grid, u_inf, omega)
+    rho = props.air_density
+    q = props.n_blades * ld.elements.fn[0] / (2 * np.pi * grid.radius)
+    u_annulus = 0.5 * (u_inf + np.sqrt(np.maximum(u_inf**2 - 2 * q / rho, 0.0)))
+    tip_root = ld.elements.loss[0] < 0.99
+    assert np.all(u_annulus[tip_root] > u_blade[tip_root, 0])  # more induction at the blade
+    shape = (N_R, N_AZ)
+    rotor = CoupledRotor(props, grid)
+    pl = rotor.loads(np.broadcast_to(u_annulus[:, None], shape), v, w, omega, np.zeros(N_AZ),
+                     rho, annulus_load=np.broadcast_to(q[:, None], shape))  # fmt: skip
+    assert np.allclose(pl.fn, ld.elements.fn[0][:, None], rtol=2e-4)
+    assert pl.thrust == pytest.approx(ld.thrust, rel=1e-4)
+    assert pl.torque == pytest.approx(ld.torque, rel=1e-4)
+    assert np.any(ld.elements.a[0] > 0.4) or u_inf != 9.0  # the Buhl branch is exercised
+
+
+def test_blade_axial_velocity_limits():
+    """No load, no loss or no through-flow: the blade sees the annulus velocity; otherwise
+    the map is BEM's induction relation, 4 a F (1 - a) up to a = 0.4 and Buhl's above."""
+    rho, u = 1.225, 6.75
+    q = np.array([0.0, 37.2, 10.0, 37.2, 37.2])
+    f = np.array([0.5, 1.0, 0.5, 0.5, 0.5])
+    uu = np.array([u, u, u, u, -1.0])
+    ub = blade_axial_velocity(uu, q, f, rho)
+    assert ub[0] == u and ub[4] == -1.0 and ub[1] == pytest.approx(u, rel=1e-12)
+    free = u + q / (2 * rho * u)
+    a = 1 - ub / free
+    c = 4 * (1 - u / free) * (u / free)  # annulus thrust coefficient 4 ab (1 - ab)
+    assert a[2] < 0.4 and 4 * a[2] * 0.5 * (1 - a[2]) == pytest.approx(c[2], rel=1e-12)
+    buhl = 8 / 9 + (4 * 0.5 - 40 / 9) * a[3] + (50 / 9 - 4 * 0.5) * a[3] ** 2
+    assert a[3] > 0.4 and buhl == pytest.approx(c[3], rel=1e-12)
+    with pytest.raises(ValueError, match="tip_loss must be one of"):
+        CoupledRotor(load_turbine(), make_actuator_grid(2.8, 89.15, 4, 4)).loads(
+            np.ones((4, 4)), 0.0, 0.0, 0.7, np.zeros(4), 1.225, tip_loss="prandtl")
 
 
 def test_point_force_geometry(props, grid):

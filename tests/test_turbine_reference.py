@@ -14,11 +14,18 @@ and leave the transcendental functions (atan2, sin, cos, exp, arccos) and the su
 so the only room left is numpy's own implementation of those functions on another CPU
 (SIMD loops can differ by an ulp), which the tolerance allows for.
 
+The coupled run uses the tip/root-loss form of that code (``tip_loss="force"``: sampled u,
+forces times F), which `CoupledRotor.loads` still offers operation for operation; the
+default form since (``"momentum"``, the blade-local velocity of BEM's momentum balance) is a
+deliberate model change, checked against BEM in tests/test_turbine_coupled.py and
+tests/test_les_calibration.py, and it only adds numpy expressions in front of the same kernel.
+
 Regenerate (only from code known to be right): ``python tests/test_turbine_reference.py``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -49,9 +56,12 @@ def _velocity_field(k: int, shape: tuple[int, int]) -> tuple[np.ndarray, ...]:
 
 
 def coupled_run() -> dict[str, np.ndarray]:
-    """Outputs at every step and point forces at FORCE_STEPS of the coupled reference run."""
+    """Outputs at every step and point forces at FORCE_STEPS of the coupled reference run
+    (the reference's tip-loss form, module docstring)."""
     model = TurbineModel(load_turbine(), TurbineConfig(inflow_mode="coupled"))
     model.initialize(wind_speed=9.0, rotor_speed=0.75, pitch=0.01, azimuth=0.3)
+    model._coupled.loads = functools.partial(model._coupled.loads, tip_loss="force")
+    model._cache = None  # the initial loads again, in the reference's form
     shape = (model.config.n_radial, model.config.n_azimuthal)
     names = sorted(model.outputs())
     out = np.empty((N_STEPS, len(names)))

@@ -1,14 +1,16 @@
-"""The coupled rotor's greedy operating point on an ideal annulus-momentum disk, for two
-tip-loss forms, against standalone BEM (the greedy LES power/thrust gap to BEM, docs/flow.md).
+"""The coupled rotor's greedy operating point on an ideal annulus-momentum disk, for its
+tip/root-loss forms and several actuator-grid annulus counts, against standalone BEM (the
+analysis behind the form the coupled rotor uses, docs/flow.md "Tip and root loss").
 
-A: the coupled model as it is (annulus-average velocity, blade forces x Prandtl F).
-B: blade-local velocity u_b = U - (U - u) / F (and swirl / F), forces without F: the form
-   that matches BEM's Prandtl factor in the momentum balance (the annulus-average induction
-   is F times the induction at the blade; Glauert/Prandtl, e.g. Burton et al., Wind Energy
-   Handbook, 2nd ed., sec. 3.8).
+* ``momentum`` (the model): the blade sees the axial velocity that BEM's Prandtl-weighted
+  momentum balance (4 a F (1 - a), Buhl above a = 0.4) assigns to the annulus load, forces
+  without F (turbine/coupled.py).
+* ``force`` (the older actuator-disk practice): the blade sees the annulus-average velocity
+  and its forces are multiplied by F.
 
-Measured (9 m/s, 16 annuli): BEM 5.319 MW / 993.9 kN; A +2.2 % power, -3.7 % thrust;
-B +3.1 % power, +2.1 % thrust. Usage: python tools/tip_loss_forms.py (a few seconds).
+Measured (9 m/s): BEM 5.319 MW / 993.9 kN; momentum +0.45 / +0.61 % at 16 annuli, +0.22 /
++0.25 % at 32, +0.07 / +0.02 % at 64; force +2.2 / -3.7 %, +1.7 / -4.2 %, +1.5 / -4.4 %.
+Usage: python tools/tip_loss_forms.py (about 20 s).
 """
 
 from __future__ import annotations
@@ -17,48 +19,39 @@ import numpy as np
 from scipy.optimize import brentq
 
 from helix_cosim.flow.disk_correction import momentum_disk_velocity
-from helix_cosim.turbine.bem import BEMRotor, _prandtl_loss
+from helix_cosim.turbine.bem import BEMRotor
 from helix_cosim.turbine.coupled import CoupledRotor, PointLoads, make_actuator_grid
 from helix_cosim.turbine.properties import load_turbine
 from helix_cosim.turbine.steady import steady_operating_point
 
 WIND = 9.0  # m/s
 PROPS = load_turbine()
-GRID = make_actuator_grid(PROPS.root_radius, PROPS.tip_radius, 16, 1)
-ROTOR = CoupledRotor(PROPS, GRID)
 
 
-def disk_loads(omega: float, form: str) -> PointLoads:
+def disk_loads(rotor: CoupledRotor, omega: float, form: str) -> PointLoads:
     """Loads [N] at rotor speed omega [rad/s] once the annulus momentum balance (axial and
-    swirl, damped fixed point) has settled, for tip-loss form "A" or "B"."""
-    r, nb, rho = GRID.radius, PROPS.n_blades, PROPS.air_density
-    u, swirl = np.full(r.size, 0.75 * WIND), np.zeros(r.size)
-    for _ in range(300):
-        if form == "A":
-            u_blade, swirl_blade, apply_loss = u, swirl, True
-        else:
-            phi = np.arctan2(u, omega * r)
-            for _k in range(3):  # F depends on the blade's own inflow angle
-                loss = _prandtl_loss(r, phi, nb, PROPS.root_radius, PROPS.tip_radius)
-                u_blade = WIND - (WIND - u) / loss
-                swirl_blade = swirl / loss
-                phi = np.arctan2(u_blade, omega * r - swirl_blade)
-            apply_loss = False
-        ld = ROTOR.loads(u_blade[:, None], swirl_blade[:, None], np.zeros((r.size, 1)), omega,
-                         np.zeros(1), rho, tip_root_loss=apply_loss)  # fmt: skip
-        q = nb * ld.fn[:, 0] / (2 * np.pi * r)
+    swirl, damped fixed point) has settled."""
+    r, nb, rho = rotor.grid.radius, PROPS.n_blades, PROPS.air_density
+    u, swirl, q = np.full(r.size, 0.75 * WIND), np.zeros(r.size), np.zeros((r.size, 1))
+    for _ in range(200):
+        ld = rotor.loads(u[:, None], swirl[:, None], np.zeros((r.size, 1)), omega, np.zeros(1),
+                         rho, tip_loss=form, annulus_load=q)  # fmt: skip
+        q_new = rotor.annulus_load(ld)
+        u_new = momentum_disk_velocity(q_new[:, 0], WIND, rho)
         qt = nb * ld.ft[:, 0] / (2 * np.pi * r)
-        u_new = momentum_disk_velocity(q, WIND, rho)
-        u = 0.7 * u + 0.3 * u_new
-        swirl = 0.7 * swirl + 0.3 * qt / (2 * rho * u_new)
+        u = 0.5 * (u + u_new)
+        swirl = 0.5 * (swirl + qt / (2 * rho * u_new))
+        q = 0.5 * (q + q_new)
     return ld
 
 
-def greedy_point(form: str) -> tuple[float, float, float]:
+def greedy_point(n_radial: int, form: str) -> tuple[float, float, float]:
     """(rotor speed [rad/s], aero power [W], thrust [N]) under the k_opt omega^2 law."""
-    omega = brentq(lambda w: disk_loads(w, form).torque - PROPS.k_opt * w * w, 0.5, 1.0,
+    rotor = CoupledRotor(PROPS, make_actuator_grid(PROPS.root_radius, PROPS.tip_radius,
+                                                   n_radial, 1))  # fmt: skip
+    omega = brentq(lambda w: disk_loads(rotor, w, form).torque - PROPS.k_opt * w * w, 0.5, 1.0,
                    xtol=1e-6)  # fmt: skip
-    ld = disk_loads(omega, form)
+    ld = disk_loads(rotor, omega, form)
     return omega, ld.torque * omega, ld.thrust
 
 
@@ -66,11 +59,12 @@ def main() -> None:
     bem = steady_operating_point(BEMRotor(PROPS), WIND)
     print(f"BEM: omega {bem.rotor_speed:.4f} rad/s, P {bem.aero_power / 1e6:.3f} MW, "
           f"T {bem.thrust / 1e3:.1f} kN")  # fmt: skip
-    for form in "AB":
-        omega, power, thrust = greedy_point(form)
-        print(f"{form}: omega {omega:.4f} rad/s, P {power / 1e6:.3f} MW "
-              f"({100 * (power / bem.aero_power - 1):+.1f} %), T {thrust / 1e3:.1f} kN "
-              f"({100 * (thrust / bem.thrust - 1):+.1f} %)")  # fmt: skip
+    for n_radial in (16, 32, 64):
+        for form in ("momentum", "force"):
+            omega, power, thrust = greedy_point(n_radial, form)
+            dp, dt = 100 * (power / bem.aero_power - 1), 100 * (thrust / bem.thrust - 1)
+            print(f"{n_radial:3d} annuli, {form:8s}: omega {omega:.4f} rad/s, "
+                  f"P {power / 1e6:.3f} MW ({dp:+.2f} %), T {thrust / 1e3:.1f} kN ({dt:+.2f} %)")
 
 
 if __name__ == "__main__":

@@ -124,6 +124,8 @@ def results_root(root: Path, level: str) -> Path:
 _ROTOR_Y, _HUB_Z, _TIP_RADIUS = 600.0, DEFAULT_HUB_HEIGHT, DEFAULT_TIP_RADIUS
 #: air density of the flow unit [kg/m^3] (disk energy fluxes)
 AIR_DENSITY = 1.225
+#: greedy Case I power and thrust within this of BEM (in the unbounded stream) [%]
+BEM_TOLERANCE_PCT = 3.0
 
 
 def level_grid(level: str) -> Grid:
@@ -197,7 +199,8 @@ LADDER_COLUMNS = (
     "level", "wake_cell_m", "kernel_m", "flow", "case", "seed", "power_T1_MW",
     "power_T1_pct", "energy_3D_pct", "energy_5D_pct", "energy_7D_pct", "energy_5D_pct_se",
     "wall_s", "cells", "power_T1_pct_se", "thrust_T1_kN", "energy_5D_W_m2",
-    "power_vs_bem_pct", "thrust_vs_bem_pct", "near_wake_grid_scale",
+    "power_vs_bem_pct", "thrust_vs_bem_pct", "near_wake_grid_scale", "blockage",
+    "unconfined_speed_ratio", "power_vs_bem_unconfined_pct", "thrust_vs_bem_unconfined_pct",
 )  # fmt: skip
 
 
@@ -225,14 +228,37 @@ def grid_scale_index(record: CompactRun) -> float:
     return float(np.sqrt(0.5 * (np.mean(dy**2) + np.mean(dz**2)))) / deficit
 
 
-def _bem_reference() -> tuple[float, float]:
-    """Greedy steady BEM aero power [W] and thrust [N] at the ladder's wind speed."""
+def _bem_reference(wind_speed: float = WIND_SPEED) -> tuple[float, float]:
+    """Greedy steady BEM aero power [W] and thrust [N] at wind_speed [m/s]."""
     from helix_cosim.turbine.bem import BEMRotor
     from helix_cosim.turbine.properties import load_turbine
     from helix_cosim.turbine.steady import steady_operating_point
 
-    op = steady_operating_point(BEMRotor(load_turbine()), WIND_SPEED)
+    op = steady_operating_point(BEMRotor(load_turbine()), wind_speed)
     return op.aero_power, op.thrust
+
+
+def level_blockage(level: str) -> float:
+    """Rotor area / domain cross-section of a level [-] (the channel of analysis/blockage.py:
+    lid, ground and periodic sides)."""
+    g = level_grid(level)
+    return math.pi * _TIP_RADIUS**2 / (g.ly * g.lz)
+
+
+def unconfined_comparison(level: str, aero_power: float, thrust: float) -> dict[str, float]:
+    """A Case I greedy run's loads against BEM in the unbounded stream with the same rotor
+    state: the channel disk of the level's blockage at the run's C_T (on the inflow speed)
+    gives U' (analysis/blockage.py), BEM runs at U'. Keys: ``blockage``,
+    ``unconfined_speed_ratio`` (U'/U) and the two ``*_vs_bem_unconfined_pct``."""
+    from helix_cosim.analysis.blockage import unconfined_speed_ratio
+
+    b = level_blockage(level)
+    ct = thrust / (0.5 * AIR_DENSITY * math.pi * _TIP_RADIUS**2 * WIND_SPEED**2)
+    ratio = unconfined_speed_ratio(ct, b)
+    power, thrust_ref = _bem_reference(WIND_SPEED * ratio)
+    return {"blockage": b, "unconfined_speed_ratio": ratio,
+            "power_vs_bem_unconfined_pct": 100.0 * (aero_power / power - 1.0),
+            "thrust_vs_bem_unconfined_pct": 100.0 * (thrust / thrust_ref - 1.0)}  # fmt: skip
 
 
 def _relative(case: list[CompactRun], base: list[CompactRun], key: str, block: int,
@@ -307,6 +333,7 @@ def _ladder_row(recs: list[CompactRun], level: str, flow: str, case: str, label:
         aero = float(np.mean([r.series("aero_power_T1").mean() for r in runs]))
         row["power_vs_bem_pct"] = 100.0 * (aero / bem_power - 1.0)
         row["thrust_vs_bem_pct"] = 100.0 * (row["thrust_T1_kN"] * 1e3 / bem_thrust - 1.0)
+        row.update(unconfined_comparison(level, aero, row["thrust_T1_kN"] * 1e3))
     return row
 
 
@@ -610,19 +637,28 @@ def _bem_lines(rows: list[dict[str, Any]]) -> list[str]:
     bem = [r for r in rows if r["flow"] == "caseI" and r["case"] == BASELINE_CASE]
     if not bem:
         return []
-    area = math.pi * _TIP_RADIUS**2
     lines = ["## Rotor loads against standalone BEM (Case I, greedy, uniform 9 m/s)", "",
-             "| level | aero power vs BEM [%] | thrust vs BEM [%] |", "|---|---|---|"]
-    lines += [f"| {r['level']} | {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} |"
-              for r in bem]  # fmt: skip
-    g = level_grid(bem[-1]["level"])
-    lines += ["", f"BEM is the steady blade-element momentum solution of the same rotor (turbine/"
-              f"steady.py). Part of the difference is the domain: the rotor blocks "
-              f"{100 * area / (g.ly * g.lz):.1f} % of the {g.ly:g} x {g.lz:g} m cross-section "
-              "(a channel speeds the flow through the rotor up by about half that, the power by "
-              "three halves; docs/flow.md, calibration table), and part the coupled force "
-              "model, which differs from BEM already on an ideal momentum disk "
-              "(tests/test_les_calibration.py).", ""]  # fmt: skip
+             "| level | blockage [%] | U'/U | aero power vs BEM at U [%] | thrust vs BEM at U "
+             "[%] | aero power vs BEM at U' [%] | thrust vs BEM at U' [%] |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines += [f"| {r['level']} | {100 * r['blockage']:.2f} | {r['unconfined_speed_ratio']:.4f} "
+              f"| {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} "
+              f"| {r['power_vs_bem_unconfined_pct']:+.1f} "
+              f"| {r['thrust_vs_bem_unconfined_pct']:+.1f} |" for r in bem]  # fmt: skip
+    worst = max(max(abs(r["power_vs_bem_unconfined_pct"]), abs(r["thrust_vs_bem_unconfined_pct"]))
+                for r in bem)  # fmt: skip
+    verdict = ("within" if worst < BEM_TOLERANCE_PCT else "outside")
+    lines += ["", "BEM is the steady blade-element momentum solution of the same rotor (turbine/"
+              "steady.py) in an unbounded stream. The LES rotor runs in a channel (lid, ground, "
+              "periodic sides) and blocks the fraction in the table of its cross-section, so "
+              "more flow goes through it than at the same upstream speed U in the open: U' is "
+              "the unbounded stream with the same thrust and disk speed, from the actuator "
+              "disk in a channel at the run's own C_T (Garrett & Cummins 2007; Glauert's "
+              "principle; analysis/blockage.py, tests/test_blockage.py), and the last two "
+              "columns compare with BEM at U'. The rotor's force model reproduces BEM on an "
+              "ideal momentum disk to +0.5 % power and +0.6 % thrust (16 annuli, "
+              "tests/test_les_calibration.py). Largest unconfined difference "
+              f"{worst:.1f} %: {verdict} the {BEM_TOLERANCE_PCT:g} % criterion.", ""]  # fmt: skip
     return lines
 
 

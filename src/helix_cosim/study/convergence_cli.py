@@ -39,6 +39,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--case1-spin-up", type=float, default=240.0, help="Case I spin-up [s]")
     p.add_argument("--case1-periods", type=float, default=2.0,
                    help="Case I excitation periods after the spin-up")
+    p.add_argument("--flows", nargs="+", default=["caseI", "caseII"],
+                   choices=("caseI", "caseII"),
+                   help="simulate only these inflow cases' runs (Case I: uniform laminar, "
+                   "cheap; Case II: turbulent); the page uses every record either way")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes, i.e. parallel runs (default: cores)")
     p.add_argument("--scheduler", default=None,
@@ -100,9 +104,9 @@ def _convergence(args: argparse.Namespace) -> int:
     failed = 0
     if not args.no_run:
         done = done_keys(args.records)
-        todo = [r for r in runs if r.key not in done]
-        log(f"convergence: {len(runs)} runs, {len(runs) - len(todo)} with a record, "
-            f"{len(todo)} to simulate")  # fmt: skip
+        todo = [r for r in runs if r.key not in done and r.run.flow_set in args.flows]
+        log(f"convergence: {len(runs)} runs, {len(runs) - len(todo)} with a record or "
+            f"not of --flows {' '.join(args.flows)}, {len(todo)} to simulate")  # fmt: skip
         # first seed on every level (coarse to fine) first: the verdict's comparison of the
         # finest levels is complete before the second seed's runs start
         first = args.seeds[0]

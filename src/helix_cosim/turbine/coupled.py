@@ -9,18 +9,30 @@ hub + r (0, -sin psi, cos psi).
 Per point, with the sampled velocity (u, v, w) in the global frame (x downstream, z up):
 
     e_t = (0, -cos psi, -sin psi)              direction of the blade motion
-    Vx = u,  Vy = Omega r + v cos psi + w sin psi   (air speed relative to the blade)
+    Vx = u_b (below),  Vy = Omega r + v cos psi + w sin psi   (air relative to the blade)
     phi = atan2(Vx, Vy),  W^2 = Vx^2 + Vy^2,  alpha = phi - twist - theta(psi)
-    f_n = 1/2 rho W^2 c (cl cos phi + cd sin phi) F
-    f_t = 1/2 rho W^2 c (cl sin phi - cd cos phi) F
+    f_n = 1/2 rho W^2 c (cl cos phi + cd sin phi)
+    f_t = 1/2 rho W^2 c (cl sin phi - cd cos phi)
 
-(f_n, f_t: force per unit length on one blade, +x and along e_t), F the Prandtl tip/root factor
-from the local phi (the flow grid cannot resolve tip vortices, so the loss is applied to the
-forces, as in the usual actuator-disk practice). The point stands for the annulus share
-1/n_az of all B blades, so the force on the rotor at the point is (B dr / n_az) (f_n, f_t e_t)
-and the force on the fluid is its negative:
+(f_n, f_t: force per unit length on one blade, +x and along e_t). The point stands for the
+annulus share 1/n_az of all B blades, so the force on the rotor at the point is
+(B dr / n_az) (f_n, f_t e_t) and the force on the fluid is its negative:
 
     fx = -(B dr / n_az) f_n,  (fy, fz) = (B dr / n_az) f_t (cos psi, sin psi).
+
+Tip and root loss (``tip_loss="momentum"``, the default): the flow resolves the annulus, not
+the blades, so the sampled (ideal-disk corrected) u is the annulus-average axial velocity; the
+blade itself, between its tip and root vortices, sees more induction. Vx is the blade-local
+axial velocity that BEM's Prandtl-weighted momentum balance assigns to the load the annulus
+carries (:func:`blade_axial_velocity`; the same 4 a F (1 - a) and Buhl branch as
+``turbine/bem.py``, Ning 2014), with F = F_tip F_root from the blade's own inflow angle; the
+forces carry no further factor. On an ideal momentum disk this reproduces BEM (to the
+discretisation of the actuator grid's annuli: +1.1 % power, +1.0 % thrust at 16 annuli,
++0.3 % at 32, tests/test_les_calibration.py). The tangential velocity is used as sampled
+(mapping it as well changes the ideal-disk power by 0.04 % and would scale the inflow's own
+cross-flow near the tip). ``tip_loss="force"`` is the older actuator-disk practice (sampled
+u, forces times F; -3.7 % thrust against BEM on an ideal disk), kept for the comparison in
+``tools/tip_loss_forms.py``; ``"none"`` drops the loss.
 
 The pitch a point sees is theta(psi) = theta_0 + theta_c cos psi + theta_s sin psi, from the
 forward MBC (Coleman) transform of the blade pitches.
@@ -45,6 +57,45 @@ from helix_cosim.jit import EXACT
 from helix_cosim.turbine.bem import _prandtl_loss
 from helix_cosim.turbine.blade import BladeElements, BlendedPolars, interpolate_blade
 from helix_cosim.turbine.properties import TurbineProperties
+
+#: tip/root loss formulations of :meth:`CoupledRotor.loads` (module docstring)
+TIP_LOSS_FORMS = ("momentum", "force", "none")
+#: secant iterations of the blade velocity and its Prandtl factor (CoupledRotor._blade_velocity):
+#: 4 settle the tip annulus's load to < 1e-6 of the converged map (tests/test_turbine_coupled.py)
+BLADE_VELOCITY_ITERATIONS = 4
+#: Buhl's branch replaces 4 a F (1 - a) above this blade induction (turbine/bem.py)
+_BUHL_INDUCTION = 0.4
+
+
+def blade_axial_velocity(
+    u: np.ndarray, load: np.ndarray, loss: np.ndarray, air_density: float
+) -> np.ndarray:
+    """Blade-local axial velocity [m/s] for the annulus-average velocity u [m/s] that the load
+    per disk area ``load`` [Pa] produces, with Prandtl factor ``loss`` F [-].
+
+    Annulus momentum gives the free speed U = u + q / (2 rho u) and the annulus thrust
+    coefficient C = 2 q / (rho U^2) = 4 ab (1 - ab), ab = 1 - u / U. BEM carries the same
+    load with the blade-local induction a of C = 4 a F (1 - a) (a <= 0.4) or, above, Buhl's
+    C = 8/9 + (4 F - 40/9) a + (50/9 - 4 F) a^2 (continuous at a = 0.4; M.L. Buhl,
+    NREL/TP-500-36834, 2005); the blade sees U (1 - a). Where there is no windmill load
+    (q <= 0) or no through-flow (u <= 0) the blade sees u.
+    """
+    u = np.asarray(u, dtype=float)
+    q = np.asarray(load, dtype=float)
+    f = np.asarray(loss, dtype=float)
+    active = (q > 0.0) & (u > 0.0)
+    with np.errstate(all="ignore"):
+        free = u + q / (2.0 * air_density * u)
+        ab = 1.0 - u / free
+        c = 4.0 * ab * (1.0 - ab)
+        a_momentum = 0.5 * (1.0 - np.sqrt(np.maximum(1.0 - c / f, 0.0)))
+        c2 = 50.0 / 9.0 - 4.0 * f
+        c1 = 4.0 * f - 40.0 / 9.0
+        c0 = 8.0 / 9.0 - c
+        a_buhl = (-c1 + np.sqrt(np.maximum(c1 * c1 - 4.0 * c2 * c0, 0.0))) / (2.0 * c2)
+        switch = 4.0 * f * _BUHL_INDUCTION * (1.0 - _BUHL_INDUCTION)
+        a = np.where(c <= switch, a_momentum, a_buhl)
+        return np.where(active, free * (1.0 - a), u)
 
 
 @dataclass(frozen=True)
@@ -153,28 +204,40 @@ class CoupledRotor:
         rotor_speed: float,
         point_pitch: np.ndarray,
         air_density: float,
-        tip_root_loss: bool = True,
+        tip_loss: str = "momentum",
+        annulus_load: np.ndarray | None = None,
     ) -> PointLoads:
         """Point loads for velocities u, v, w [m/s] (n_radial, n_azimuthal), rotor speed
-        [rad/s] and the pitch [rad] seen at each azimuth (n_azimuthal,)."""
+        [rad/s] and the pitch [rad] seen at each azimuth (n_azimuthal,).
+
+        tip_loss: "momentum" (module docstring), "force" or "none". annulus_load: axial load
+        per disk area [Pa] (n_radial, n_azimuthal) that produced the sampled u (the loads the
+        flow carries, :meth:`annulus_load`); None for none (then the blade sees u)."""
+        if tip_loss not in TIP_LOSS_FORMS:
+            raise ValueError(f"tip_loss must be one of {TIP_LOSS_FORMS}, got {tip_loss!r}")
         g, s, pol = self.grid, self.sections, self.polars
         r = g.radius[:, None]
-        vx = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float),
-                                                  (g.n_radial, g.n_azimuthal)))
+        shape = (g.n_radial, g.n_azimuthal)
+        u_disk = np.broadcast_to(np.asarray(u, dtype=float), shape)
         vy = rotor_speed * r + np.asarray(v) * self._cos + np.asarray(w) * self._sin
+        vx = np.ascontiguousarray(u_disk)
         phi = np.arctan2(vx, vy)
-        if tip_root_loss:
+        loss = np.ones_like(phi)
+        if tip_loss != "none":
+            nb, root, tip = self.props.n_blades, self.props.root_radius, self.props.tip_radius
             with np.errstate(all="ignore"):
-                loss = _prandtl_loss(
-                    r, phi, self.props.n_blades, self.props.root_radius, self.props.tip_radius
-                )
-        else:
-            loss = np.ones_like(phi)
+                loss = _prandtl_loss(r, phi, nb, root, tip)
+                if tip_loss == "momentum" and annulus_load is not None:
+                    q = np.broadcast_to(np.asarray(annulus_load, dtype=float), shape)
+                    vx = self._blade_velocity(u_disk, q, vy, air_density)
+                    phi = np.arctan2(vx, vy)
+                    loss = _prandtl_loss(r, phi, nb, root, tip)
+        force_loss = loss if tip_loss == "force" else np.ones_like(phi)
         pitch = np.ascontiguousarray(np.broadcast_to(np.asarray(point_pitch, dtype=float),
                                                      (g.n_azimuthal,)))
         share = self.props.n_blades * g.width / g.n_azimuthal
         out = np.empty((5, *phi.shape))
-        _point_loads(vx, vy, phi, np.sin(phi), np.cos(phi), loss, pitch, s.twist, s.chord,
+        _point_loads(vx, vy, phi, np.sin(phi), np.cos(phi), force_loss, pitch, s.twist, s.chord,
                      self._cos, self._sin, pol.alpha_grid, pol._flat_cl, pol._flat_cd,
                      pol._dalpha, float(air_density), float(share), out)
         fx, fy, fz, fn, ft = out
@@ -182,6 +245,35 @@ class CoupledRotor:
         torque = float(share * np.sum(ft * r))
         return PointLoads(fx=fx, fy=fy, fz=fz, fn=fn, ft=ft, phi=phi, loss=loss,
                           thrust=thrust, torque=torque)
+
+    def _blade_velocity(self, u: np.ndarray, q: np.ndarray, vy: np.ndarray,
+                        air_density: float) -> np.ndarray:
+        """The blade-local axial velocity x [m/s] with x = blade_axial_velocity(u, q,
+        F(atan2(x, vy))): F depends on the blade's own inflow angle. Secant iterations per
+        point from the map's value at F(u) (a plain fixed point oscillates at the tip)."""
+        r = self.grid.radius[:, None]
+        nb, root, tip = self.props.n_blades, self.props.root_radius, self.props.tip_radius
+
+        def mapped(x: np.ndarray) -> np.ndarray:
+            loss = _prandtl_loss(r, np.arctan2(x, vy), nb, root, tip)
+            return blade_axial_velocity(u, q, loss, air_density)
+
+        x0 = mapped(u)
+        x1 = mapped(x0)
+        res0 = x1 - x0
+        for _ in range(BLADE_VELOCITY_ITERATIONS):
+            res1 = mapped(x1) - x1
+            slope = res1 - res0
+            step = np.where(slope != 0.0, res1 * (x1 - x0) / slope, 0.0)
+            x0, res0 = x1, res1
+            x1 = x1 - step
+        return x1
+
+    def annulus_load(self, loads: PointLoads) -> np.ndarray:
+        """Axial load per disk area [Pa] of each point's annulus share, (n_radial,
+        n_azimuthal): B f_n / (2 pi r), the thrust the flow receives from the point over the
+        area 2 pi r dr / n_az it stands for."""
+        return self.props.n_blades * loads.fn / (2.0 * np.pi * self.grid.radius[:, None])
 
     def blade_values(self, field: np.ndarray, blade_azimuth: np.ndarray) -> np.ndarray:
         """A grid field (n_radial, n_azimuthal) at each blade's azimuth, (n_blades, n_radial).

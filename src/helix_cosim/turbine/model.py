@@ -142,6 +142,9 @@ class TurbineModel:
             self._u = np.full(shape, float(wind_speed))
             self._v = np.zeros(shape)
             self._w = np.zeros(shape)
+            # load per disk area [Pa] of the last loads: what the flow's u was induced by
+            # (the blade-local velocity of the tip/root loss, turbine/coupled.py); none yet
+            self._annulus_load = np.zeros(shape)
             self._area_weights = np.broadcast_to(grid.radius[:, None], shape) / (
                 grid.radius.sum() * grid.n_azimuthal
             )
@@ -218,7 +221,11 @@ class TurbineModel:
         else:
             rotor = self._coupled
             point_pitch = mbc_pitch_at_azimuth(self._actuator.position, psi_b, rotor.grid.azimuth)
-            pl = rotor.loads(self._u, self._v, self._w, omega, point_pitch, rho)
+            pl = rotor.loads(self._u, self._v, self._w, omega, point_pitch, rho,
+                             annulus_load=self._annulus_load)
+            # the next evaluation (an aero sub-step, <= aero_max_substep later) maps the
+            # sampled velocity with these loads: one sub-step of lag, exact in steady state
+            self._annulus_load = rotor.annulus_load(pl)
             cache = {
                 "aero_torque": pl.torque,
                 "thrust": pl.thrust,
