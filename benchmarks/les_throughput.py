@@ -258,8 +258,15 @@ def coupled_run(stop_time: float, solver_ms_per_step: float | None,
             f"  (solver alone {solver_ms_per_step:.1f} ms/step x "
             f"{round(solver * 1e3 / solver_ms_per_step)} steps = {solver:.1f} s)"
         )
-        print(f"outside the flow solver: "
-              f"{outside_solver_share(info, solver_ms_per_step, stop_time, level):.1f} %")
+        if solver > flow:
+            # the solver-only case ran slower per step than the whole flow unit did in the
+            # run (few steps, another load): no share can be formed from it
+            print(f"outside the flow solver: n/a (the solver-only estimate {solver:.1f} s "
+                  f"exceeds the flow unit's {flow:.1f} s; in-run figure: python "
+                  f"benchmarks/coupled_profile.py --level {level or 'default'})")
+        else:
+            print(f"outside the flow solver: "
+                  f"{outside_solver_share(info, solver_ms_per_step, stop_time, level):.1f} %")
     return info["factor"]
 
 
@@ -363,7 +370,7 @@ def main() -> None:
         factor = coupled_run(args.coupled_stop, solver_ms, args.level)
         print(f"coupled default: real-time x{factor:.1f}")
         if args.converged:
-            solver = run_case("two-rotors-turbulent", max(5, args.steps // 4), args.threads,
+            solver = run_case("two-rotors-turbulent", args.steps, args.threads,
                               args.precision, args.fft_workers, args.converged)  # fmt: skip
             factor = coupled_run(args.coupled_stop, solver["ms_per_step"], args.converged)
             print(f"converged configuration: real-time x{factor:.1f} ({args.converged})")
