@@ -112,15 +112,63 @@ def test_an_unknown_strategy_is_named_with_the_known_ones() -> None:
 def test_the_actuator_grid_is_the_turbine_models() -> None:
     config = TurbineConfig()
     assert (config.n_radial, config.n_azimuthal) == (contracts.N_RADIAL, contracts.N_AZIMUTHAL)
-    u, v, w = contracts.velocity_names("t1_")
+    u, v, w = contracts.velocity_names(contracts.flow_prefix(1))
     assert len(u) == contracts.N_POINTS == 512
-    assert (u[0], w[-1]) == ("t1_point_u_0", "t1_point_w_511")
+    assert (u[0], w[-1]) == ("T2_point_u_0", "T2_point_w_511")
     assert contracts.force_names()[2][3] == "point_fz_3"
-    assert contracts.split_flow_signal("t12_point_fx_4") == (12, "point_fx_4")
+    assert contracts.split_flow_signal("T12_point_fx_4") == (11, "point_fx_4")
+    assert contracts.split_flow_signal(contracts.flow_signal(0, "x")) == (0, "x")
     assert contracts.split_flow_signal("rotor_speed") is None
-    for name, expected in (("point_u_0", True), ("t3_point_fy_1", True), ("t3_x", False),
+    assert contracts.split_flow_signal("T0_x") is None  # the scenario counts from T1
+    for name, expected in (("point_u_0", True), ("T3_point_fy_1", True), ("T3_x", False),
                            ("thrust", False)):
         assert contracts.is_point_signal(name) is expected
+
+
+def test_flow_names_count_turbines_as_the_scenario_does() -> None:
+    """The flow FMU names the n-th turbine of its layout ``T<n>``, as scenarios and the farm
+    template do (``T1_turbine``), and its probes carry their turbine."""
+    assert [contracts.flow_prefix(i) for i in range(3)] == ["T1_", "T2_", "T3_"]
+    assert contracts.flow_prefix(0) == contracts.turbine_label(0) + "_"
+    assert contracts.probe_output(5.0, "u3") == "T1_probe_5D_u3"
+    assert contracts.probe_output(2.5, "wake_y", turbine_index=1) == "T2_probe_2.5D_wake_y"
+    with pytest.raises(ValueError, match="probe quantity 'u2'; allowed: u, u3, wake_y"):
+        contracts.probe_output(3.0, "u2")
+    with pytest.raises(ValueError, match="turbine index must be >= 0"):
+        contracts.flow_prefix(-1)
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("t0_x", "T1_x"),
+    ("flow.t1_point_w_300", "flow.T2_point_w_300"),
+    ("series/flow.t0_rotor_wind_speed", "series/flow.T1_rotor_wind_speed"),
+    ("flow.t11_point_fx_4", "flow.T12_point_fx_4"),
+    ("flow.probe_3D_u3", "flow.T1_probe_3D_u3"),
+    ("probe_7D_wake_z", "T1_probe_7D_wake_z"),
+    ("cross_probe_3D_u", "cross_T1_probe_3D_u"),
+    ("snap_cross_probe_3D_u", "snap_cross_T1_probe_3D_u"),
+    ("t0_3D_u_disk", "T1_probe_3D_u_disk"),  # the flow model's former default probe
+    ("t1_2.5D_wake_y", "T2_probe_2.5D_wake_y"),
+])
+def test_former_flow_names_map_to_todays(old: str, new: str) -> None:
+    assert contracts.current_signal_name(old) == new
+    assert contracts.current_signal_name(new) == new  # today's names stay as they are
+
+
+@pytest.mark.parametrize("name", [
+    "T1_turbine.generator_power", "T2_controller.pitch_tilt", "flow.hub_height", "power_T1",
+    "u3_5D", "mean_u_x3D", "near_wake_u", "time", "two_u_disk", "flow.T1_probe_3D_u",
+    "inflow_u", "T1_turbine.point_u_0",
+])
+def test_names_that_never_changed_stay(name: str) -> None:
+    assert contracts.current_signal_name(name) == name
+
+
+def test_current_names_refuses_an_old_and_a_new_name_of_one_signal() -> None:
+    assert contracts.current_names({"flow.t0_x": 1, "flow.T2_x": 2}) == {"flow.T1_x": 1,
+                                                                         "flow.T2_x": 2}
+    with pytest.raises(ValueError, match="'flow.t0_x' and another key both name 'flow.T1_x'"):
+        contracts.current_names({"flow.T1_x": 1, "flow.t0_x": 1})
 
 
 # ------------------------------------------------------------------ tuned-parameter files

@@ -36,18 +36,18 @@ def test_template_wires_points_both_ways(fmu_dir: Path) -> None:
     names = [u.spec.name for u in system.units]
     assert names[-1] == "flow"  # Gauss-Seidel: controllers and turbines, then the flow
     labels = {c.label for c in system.connections}
-    for i, t in enumerate(("T1", "T2")):
-        assert f"flow.t{i}_point_u_0 -> {t}_turbine.point_u_0" in labels
-        assert f"{t}_turbine.point_fz_{N_POINTS - 1} -> flow.t{i}_point_fz_{N_POINTS - 1}" \
+    for t in ("T1", "T2"):
+        assert f"flow.{t}_point_u_0 -> {t}_turbine.point_u_0" in labels
+        assert f"{t}_turbine.point_fz_{N_POINTS - 1} -> flow.{t}_point_fz_{N_POINTS - 1}" \
             in labels
     flow = system.unit("flow").spec
-    assert flow.parameters["t1_x"] == pytest.approx(535.0 + 5 * 178.3)
+    assert flow.parameters["T2_x"] == pytest.approx(535.0 + 5 * 178.3)
     assert flow.parameters["inflow_kind"] == 0.0
     assert system.unit("T2_turbine").spec.parameters["inflow_mode"] == 1.0
     # the point vectors are exchanged but not recorded; the probes are
     recorded = {f"{u}.{v}" for u, v in system.record}
     assert not any("_point_" in r or ".point_" in r for r in recorded)
-    assert "flow.probe_5D_u3" in recorded and "T2_turbine.thrust" in recorded
+    assert "flow.T1_probe_5D_u3" in recorded and "T2_turbine.thrust" in recorded
 
 
 def test_flow_section_errors(fmu_dir: Path) -> None:
@@ -67,7 +67,7 @@ def test_short_coupled_run_exchanges_forces_and_velocities(fmu_dir: Path,
                           output_dir=tmp_path)
     assert result.status == "completed"
     ds = open_timeseries(result.folder)
-    u_rotor = ds["flow.t0_rotor_wind_speed"].values
+    u_rotor = ds["flow.T1_rotor_wind_speed"].values
     # the rotor's force slows the flow at the disk (induction), starting from 9 m/s
     assert u_rotor[0] == pytest.approx(9.0, abs=1e-3)
     assert u_rotor[-1] < 8.9
@@ -115,7 +115,7 @@ def test_three_turbines_in_a_row_exchange_with_their_own_flow_fmu(
     result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
     ds = open_timeseries(result.folder)
     late = ds["time"].values > 30.0
-    speeds = [float(ds[f"flow.t{i}_rotor_wind_speed"].values[late].mean()) for i in (0, 1, 2)]
+    speeds = [float(ds[f"flow.T{i}_rotor_wind_speed"].values[late].mean()) for i in (1, 2, 3)]
     thrusts = [float(ds[f"T{i}_turbine.thrust"].values[late].mean()) for i in (1, 2, 3)]
     assert all(t > 1e5 for t in thrusts), thrusts
     assert speeds[0] > speeds[1] > 0.0 and speeds[0] > speeds[2] > 0.0, speeds

@@ -18,7 +18,9 @@ steps), every base step recorded, once with each master algorithm; two flow poin
 are recorded too, so a point block also travels through the recorded (read every step) path.
 
 One deliberate change since the reference: the turbines' generator power at t = 0 (the
-first sample), see the test.
+first sample), see the test. The reference keeps the flow names of its time (``flow.t0_...``,
+``flow.probe_3D_u``, since renamed ``flow.T1_...``, ``flow.T1_probe_3D_u``): the test reads
+them through ``contracts.current_signal_name``, as every reader of old records does.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helix_cosim import contracts
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.cosim.runner import run_scenario
 from helix_cosim.cosim.scenario import scenario_from_dict
@@ -40,7 +43,7 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "exchange_reference.npz"
 ALGORITHMS = ("gauss-seidel", "jacobi")
 COARSE = {"nx": 64, "ny": 32, "nz": 24, "dx": 40.0, "dy": 40.0, "dz": 40.0}
 #: point outputs of the flow recorded besides the scalars (eagerly read every flow step)
-RECORDED_POINTS = ["t0_point_u_5", "t1_point_w_300"]
+RECORDED_POINTS = ["T1_point_u_5", "T2_point_w_300"]
 #: the DTU 10 MW generator efficiency (turbine data)
 GENERATOR_EFFICIENCY = load_turbine("dtu10mw").generator_efficiency
 
@@ -78,7 +81,8 @@ def test_coupled_series_bit_identical_to_reference(fmu_dir: Path) -> None:
     ref = np.load(REFERENCE)
     for algorithm in ALGORITHMS:
         got = run_series(fmu_dir, algorithm)
-        want = {k.split("/", 1)[1]: ref[k] for k in ref.files if k.startswith(algorithm + "/")}
+        want = {contracts.current_signal_name(k.split("/", 1)[1]): ref[k]
+                for k in ref.files if k.startswith(algorithm + "/")}
         assert sorted(got) == sorted(want), algorithm
         assert len(got["time"]) == 21
         for name, values in want.items():

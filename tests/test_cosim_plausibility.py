@@ -247,7 +247,7 @@ def test_each_turbines_hub_height_reaches_the_flow(fmu_dir: Path) -> None:
     assert _system(raw).unit("flow").spec.parameters["hub_height"] == 125.0
 
 
-@pytest.mark.parametrize("name,value", [("hub_height", 100.0), ("t1_x", 900.0)])
+@pytest.mark.parametrize("name,value", [("hub_height", 100.0), ("T2_x", 900.0)])
 def test_flow_parameters_that_contradict_the_positions(fmu_dir: Path, name: str,
                                                        value: float) -> None:
     raw = coupled(fmu_dir, 2)

@@ -62,3 +62,18 @@ def test_first_flush_with_no_file_on_disk_creates_it(tmp_path: Path) -> None:
     rec.flush()
     np.testing.assert_array_equal(open_timeseries(tmp_path)["T0_turbine.var0"].values,
                                   [1.0, 2.0])
+
+
+def test_a_timeseries_of_former_flow_names_opens_under_todays(tmp_path: Path) -> None:
+    """Results folders of an older build (``flow.t0_rotor_wind_speed``, ``flow.probe_5D_u3``)
+    open with today's names (``flow.T1_...``, ``flow.T1_probe_5D_u3``), values unchanged;
+    other signals keep theirs."""
+    t = np.arange(4) * 0.5
+    xr.Dataset({"flow.t0_rotor_wind_speed": ("time", [9.0, 8.9, 8.8, 8.7]),
+                "flow.probe_5D_u3": ("time", np.full(4, 512.0)),
+                "T1_turbine.thrust": ("time", np.ones(4))},
+               coords={"time": t}).to_netcdf(tmp_path / "timeseries.nc", engine="h5netcdf")
+    ds = open_timeseries(tmp_path)
+    assert sorted(ds.data_vars) == ["T1_turbine.thrust", "flow.T1_probe_5D_u3",
+                                    "flow.T1_rotor_wind_speed"]
+    assert ds["flow.T1_rotor_wind_speed"].values.tolist() == [9.0, 8.9, 8.8, 8.7]

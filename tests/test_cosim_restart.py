@@ -93,7 +93,7 @@ def test_the_case_controller_takes_over_at_the_fork_with_the_absolute_helix_phas
     assert info["restart_from"]["fresh_units"] == ["T1_controller"]
     t = ccw["time"]
     before, after = t <= FORK + 1e-9, t > FORK + 1e-9
-    for name in ("T1_turbine.generator_power", "flow.t0_rotor_wind_speed",
+    for name in ("T1_turbine.generator_power", "flow.T1_rotor_wind_speed",
                  "T1_controller.pitch_tilt"):
         assert ccw[name][before].tobytes() == greedy[name][before].tobytes(), name
     assert np.all(greedy["T1_controller.pitch_tilt"] == 0.0)

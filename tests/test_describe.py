@@ -25,9 +25,9 @@ def test_the_flow_fmu_lists_every_parameter_and_collapses_the_point_families(
     assert "  wake_cell = 12.5 [m]: " in text
     n_in = sum(v.causality == "input" for v in md.modelVariables)
     assert f"Inputs: {n_in}" in text and n_in == 3 * 512
-    assert "t0_point_fx_0..511 [N] (512 variables): force on the fluid along x at actuator " \
-           "point k of turbine 0" in text
-    assert "t0_point_fx_1 " not in text  # collapsed, not listed one by one
+    assert "T1_point_fx_0..511 [N] (512 variables): force on the fluid along x at actuator " \
+           "point k of turbine T1" in text
+    assert "T1_point_fx_1 " not in text  # collapsed, not listed one by one
 
 
 def test_bad_paths_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

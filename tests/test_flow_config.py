@@ -29,7 +29,7 @@ def test_from_dict_nested() -> None:
         }
     )
     assert cfg.grid.nx == 64 and cfg.turbines[0].n_radial == 16
-    assert cfg.effective_probes[0].label == "t0_3D"
+    assert cfg.effective_probes[0].label == "T1_probe_3D"
     assert cfg.effective_kernel_width == pytest.approx(40.0)
 
 

@@ -40,11 +40,11 @@ def test_uniform_flow_without_forces_stays_uniform_and_substeps() -> None:
     assert model.rotor_averaged_wind_speed(0) == pytest.approx(9.0, abs=1e-5)
     probes = model.probe_values()
     assert set(probes) == {
-        f"t0_{d}D_{q}" for d in (3, 5, 7) for q in ("u_disk", "u3_disk", "wake_y", "wake_z")
+        f"T1_probe_{d}D_{q}" for d in (3, 5, 7) for q in ("u_disk", "u3_disk", "wake_y", "wake_z")
     }
-    assert probes["t0_3D_u_disk"] == pytest.approx(9.0, abs=1e-5)
-    assert probes["t0_3D_u3_disk"] == pytest.approx(729.0, rel=1e-5)
-    assert np.isnan(probes["t0_3D_wake_y"])  # no deficit, no centre
+    assert probes["T1_probe_3D_u_disk"] == pytest.approx(9.0, abs=1e-5)
+    assert probes["T1_probe_3D_u3_disk"] == pytest.approx(729.0, rel=1e-5)
+    assert np.isnan(probes["T1_probe_3D_wake_y"])  # no deficit, no centre
 
 
 def test_forces_make_a_centred_wake(tmp_path) -> None:
@@ -59,10 +59,10 @@ def test_forces_make_a_centred_wake(tmp_path) -> None:
         )
         model.step(1.6)
     p = model.probe_values()
-    assert set(p) >= {"t0_1D_u_disk", "two_u_disk"}
-    assert p["t0_1D_u_disk"] < 8.0  # wake
-    assert p["t0_1D_wake_y"] == pytest.approx(240.0, abs=5.0)  # symmetric load: on axis
-    assert p["t0_1D_wake_z"] == pytest.approx(119.0, abs=20.0)
+    assert set(p) >= {"T1_probe_1D_u_disk", "two_u_disk"}
+    assert p["T1_probe_1D_u_disk"] < 8.0  # wake
+    assert p["T1_probe_1D_wake_y"] == pytest.approx(240.0, abs=5.0)  # symmetric load: on axis
+    assert p["T1_probe_1D_wake_z"] == pytest.approx(119.0, abs=20.0)
     assert model.rotor_averaged_wind_speed(0) < 8.5
     model.close()
     snaps = xr.open_dataset(tmp_path / "flow_snapshots.nc", engine="h5netcdf")
@@ -149,7 +149,7 @@ def test_wake_grid_model_runs_with_probes_and_a_centred_wake(tmp_path) -> None:
                                np.zeros(n))  # fmt: skip
         model.step(1.6)
     p = model.probe_values()
-    assert p["t0_1D_u_disk"] < 8.0
-    assert p["t0_1D_wake_y"] == pytest.approx(400.0, abs=5.0)
-    assert p["t0_1D_wake_z"] == pytest.approx(119.0, abs=20.0)
+    assert p["T1_probe_1D_u_disk"] < 8.0
+    assert p["T1_probe_1D_wake_y"] == pytest.approx(400.0, abs=5.0)
+    assert p["T1_probe_1D_wake_z"] == pytest.approx(119.0, abs=20.0)
     assert np.abs(model.solver.divergence()).max() < 1e-5

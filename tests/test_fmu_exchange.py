@@ -68,7 +68,7 @@ def test_batched_set_round_trips_exactly(turbine: HelixTurbine) -> None:
     # non-contiguous ascending references (the flow's two rotors' forces) and ints
     flow = HelixFlow2T(instance_name="exchange")
     fvr = _vrs(flow)
-    fx = [fvr[f"t{i}_point_fx_{k}"] for i in (0, 1) for k in range(0, N_POINTS, 7)]
+    fx = [fvr[f"T{i}_point_fx_{k}"] for i in (1, 2) for k in range(0, N_POINTS, 7)]
     flow.set_real(fx, list(range(len(fx))))
     assert flow.get_real(fx) == [float(k) for k in range(len(fx))]
 

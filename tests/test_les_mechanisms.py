@@ -65,8 +65,8 @@ def test_helix_wake_centre_circles_at_the_excitation_period(fmu_dir, tmp_path, s
     t = ds["time"].values
     late = t >= 130.0  # the wake reached 3 D (535 m at ~7 m/s) after ~80 s
     omega = 2.0 * math.pi * 0.25 * WIND / D
-    y = ds["flow.probe_3D_wake_y"].values[late]
-    z = ds["flow.probe_3D_wake_z"].values[late]
+    y = ds["flow.T1_probe_3D_wake_y"].values[late]
+    z = ds["flow.T1_probe_3D_wake_z"].values[late]
     c_plus, c_minus, rate = circulation(t[late], y, z, omega)
     turning, other = (c_plus, c_minus) if sign > 0 else (c_minus, c_plus)
     assert turning > 1.0  # m: a real circle (4 m measured), not grid noise

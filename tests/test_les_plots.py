@@ -63,7 +63,7 @@ def test_figures_are_written_and_power_means_add_up(run_folder: Path, tmp_path: 
 def test_bad_arguments_name_the_allowed_values(run_folder: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="component must be one of u, v, w"):
         plot_hub_snapshot([run_folder], tmp_path / "x.png", component="p")
-    with pytest.raises(ValueError, match="probe 'probe_9D' not in the snapshots; allowed"):
-        plot_cross_section([run_folder], tmp_path / "x.png", probe="probe_9D")
+    with pytest.raises(ValueError, match="probe 'T1_probe_9D' not in the snapshots; allowed"):
+        plot_cross_section([run_folder], tmp_path / "x.png", probe="T1_probe_9D")
     with pytest.raises(ValueError, match="snapshot_interval > 0"):
         open_snapshots(tmp_path)

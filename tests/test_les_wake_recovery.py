@@ -32,8 +32,8 @@ def test_greedy_wake_recovers_with_distance(fmu_dir: Path, tmp_path: Path) -> No
     result = run_scenario(scenario_from_dict(raw, source="test"), output_dir=tmp_path)
     ds = open_timeseries(result.folder)
     keep = ds["time"].values > T_AVERAGE
-    u = [float(np.mean(ds[f"flow.probe_{d}D_u"].values[keep])) for d in (3, 5, 7)]
-    free = float(ds["flow.t0_rotor_wind_speed"].values[0])
+    u = [float(np.mean(ds[f"flow.T1_probe_{d}D_u"].values[keep])) for d in (3, 5, 7)]
+    free = float(ds["flow.T1_rotor_wind_speed"].values[0])
     assert u[0] < u[1] < u[2], u
     assert u[2] - u[0] > 0.05, u  # m/s, a clear recovery, not noise
     assert u[2] < free, (u, free)  # still a wake at 7 D

@@ -120,7 +120,7 @@ def test_scenario_dict_validates_and_sets_the_strategy(tmp_path: Path) -> None:
     assert scenario.unit("T2_controller").fmu.name == "HelixControllerGreedy.fmu"
     flow = scenario.unit("flow").parameters
     assert flow["inflow_kind"] == 1.0 and flow["seed"] == 3.0 and flow["nx"] == 80
-    assert flow["t1_x"] - flow["t0_x"] == pytest.approx(5 * ROTOR_DIAMETER)
+    assert flow["T2_x"] - flow["T1_x"] == pytest.approx(5 * ROTOR_DIAMETER)
     assert scenario.simulation.stop_time == pytest.approx(s.spin_up + s.averaging)
 
 

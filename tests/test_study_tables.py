@@ -54,8 +54,8 @@ def _run(
         )
     for d, f in (("3D", 1.02), ("5D", 1.04), ("7D", 1.06)):
         u = 7.0 * np.ones(N) * (f if case != "greedy" else 1.0)
-        data[f"flow.probe_{d}_u"] = u
-        data[f"flow.probe_{d}_u3"] = u**3
+        data[f"flow.T1_probe_{d}_u"] = u
+        data[f"flow.T1_probe_{d}_u3"] = u**3
     if layout == "2T":
         data["T2_turbine.generator_power"] = t2_scale * 3e6 * (1 + 0.1 * rng.standard_normal(N))
         data["T2_turbine.thrust"] = 8e5 * (1 + 0.03 * rng.standard_normal(N))

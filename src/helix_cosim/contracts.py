@@ -8,14 +8,17 @@ it in a fresh interpreter and checks).
 * controller contract: the variable names every controller FMU has (inputs from the turbine,
   outputs to it) and the template's aliases (docs/interfaces.md, "Controller FMUs");
 * actuator points: the grid (16 x 32), the names ``point_u_<k>`` ... of one rotor and the
-  ``t<i>_`` prefix that pairs turbine ``i`` with its signals in the flow FMU;
+  ``T<n>_`` prefix that pairs the n-th turbine (the scenario's ``T1``, ``T2``, ...) with its
+  signals in the flow FMU; the wake probes' names (``T1_probe_3D``);
 * turbine FMU: its model name, what ``inflow_mode`` means, the initial-state parameters;
 * strategy registry: strategy -> controller FMU model, description, parameters
   (:data:`STRATEGIES`; the FMUs' adapter scripts are generated from it by ``fmi/build.py``);
 * environment variables;
 * the tuned-parameter TOML format (``helix-cosim tune`` writes it, scenarios' ``parameter_files``
   and ``build-fmus --parameters`` read it): :func:`write_parameter_file`,
-  :func:`read_parameter_file`, :func:`parameter_file_values`.
+  :func:`read_parameter_file`, :func:`parameter_file_values`;
+* the flow names of older builds (``t0_x``, ``probe_3D_u``) and :func:`current_signal_name`,
+  through which every reader of committed records and results folders maps them to today's.
 """
 
 from __future__ import annotations
@@ -66,7 +69,7 @@ VELOCITY_COMPONENTS = ("u", "v", "w")  # along x, y, z
 FORCE_COMPONENTS = ("x", "y", "z")
 #: prefix of every actuator-point variable of one rotor
 POINT_PREFIX = "point_"
-_FLOW_PREFIX = re.compile(r"t(\d+)_(.+)")
+_FLOW_PREFIX = re.compile(r"T([1-9]\d*)_(.+)")
 
 
 def velocity_names(prefix: str = "") -> tuple[tuple[str, ...], ...]:
@@ -91,25 +94,58 @@ def force_block(prefix: str = "") -> str:
     return f"{prefix}{POINT_PREFIX}forces"
 
 
+def turbine_label(turbine_index: int) -> str:
+    """The scenario's default name of the turbine at position ``turbine_index`` (0-based):
+    ``T1``, ``T2``, ... (1-based, as scenarios, the farm template and the records say)."""
+    if turbine_index < 0:
+        raise ValueError(f"turbine index must be >= 0, got {turbine_index}")
+    return f"T{turbine_index + 1}"
+
+
 def flow_prefix(turbine_index: int) -> str:
-    """Prefix of turbine ``turbine_index``'s (0-based) variables in a flow FMU: ``t<i>_``."""
-    return f"t{turbine_index}_"
+    """Prefix of the flow FMU's variables of the turbine at position ``turbine_index``
+    (0-based): ``T<index + 1>_`` (``T1_x``, ``T1_point_u_0``, ``T2_rotor_wind_speed``)."""
+    return f"{turbine_label(turbine_index)}_"
 
 
 def flow_signal(turbine_index: int, name: str) -> str:
-    """The flow FMU's name of turbine ``turbine_index``'s signal ``name``."""
+    """The flow FMU's name of turbine ``turbine_index``'s (0-based) signal ``name``."""
     return flow_prefix(turbine_index) + name
 
 
 def split_flow_signal(name: str) -> tuple[int, str] | None:
-    """(turbine index, turbine-side name) of a flow variable ``t<i>_<name>``, else None."""
+    """(turbine index (0-based), turbine-side name) of a flow variable ``T<n>_<name>``, else
+    None."""
     m = _FLOW_PREFIX.fullmatch(name)
-    return (int(m.group(1)), m.group(2)) if m else None
+    return (int(m.group(1)) - 1, m.group(2)) if m else None
+
+
+def probe_label(turbine_index: int, distance: float) -> str:
+    """Name of the wake probe ``distance`` rotor diameters behind the turbine at position
+    ``turbine_index`` (0-based): ``T1_probe_3D``; the flow FMU's probe outputs are
+    ``<label>_u``, ``<label>_u3``, ``<label>_wake_y``, ``<label>_wake_z``."""
+    return f"{flow_prefix(turbine_index)}probe_{distance:g}D"
+
+
+#: the flow FMUs' wake probes: behind the first turbine (0-based index), at these distances
+#: [rotor diameters]
+PROBE_TURBINE = 0
+PROBE_DISTANCES = (3.0, 5.0, 7.0)
+#: what each probe outputs: disk averages of u [m/s] and u^3 [m^3/s^3], wake centre y, z [m]
+PROBE_QUANTITIES = ("u", "u3", "wake_y", "wake_z")
+
+
+def probe_output(distance: float, quantity: str, turbine_index: int = PROBE_TURBINE) -> str:
+    """The flow FMU's output ``quantity`` (one of :data:`PROBE_QUANTITIES`) of the probe
+    ``distance`` rotor diameters behind turbine ``turbine_index``: ``T1_probe_5D_u3``."""
+    if quantity not in PROBE_QUANTITIES:
+        raise ValueError(f"probe quantity {quantity!r}; allowed: {', '.join(PROBE_QUANTITIES)}")
+    return f"{probe_label(turbine_index, distance)}_{quantity}"
 
 
 def is_point_signal(name: str) -> bool:
     """Whether ``name`` is an actuator-point variable of a rotor (``point_*``) or of a flow
-    FMU's turbine (``t<i>_point_*``, any ``<prefix>_point_*``): exchanged every step, never
+    FMU's turbine (``T<n>_point_*``, any ``<prefix>_point_*``): exchanged every step, never
     recorded as a series."""
     return name.startswith(POINT_PREFIX) or f"_{POINT_PREFIX}" in name
 
@@ -376,3 +412,44 @@ def parameter_file_values(path: str | Path) -> dict[str, dict[str, float]]:
                                          f"must be a finite number, got {value!r}")
             by_role[target.role][target.prefix + name] = float(value)
     return by_role
+
+
+# --------------------------------------------------------------------- names of older builds
+#: an old flow-FMU turbine variable, optionally behind a unit name or a key prefix
+#: (``flow.t0_x``, ``series/flow.t1_point_u_5``): 0-based ``t<i>_``
+_OLD_TURBINE = re.compile(r"(?P<head>^|[./])t(?P<index>\d+)_")
+#: an old probe without its turbine (``probe_3D_u``, ``cross_probe_3D_u``: always turbine 0)
+#: and the flow model's old default label after the turbine is renamed (``T1_3D_u_disk``)
+_OLD_PROBE = re.compile(r"(?<![0-9]_)probe_(?=\d+(?:\.\d+)?D_)")
+_OLD_MODEL_PROBE = re.compile(r"(?P<turbine>(?:^|[./])T\d+_)(?=\d+(?:\.\d+)?D_)")
+
+
+def current_signal_name(name: str) -> str:
+    """Today's name of a flow signal, parameter, series key or plane name written by an older
+    build; today's names come back unchanged.
+
+    The committed study and convergence records, the test references and results folders
+    of earlier runs keep the names of their time: the flow FMU named its turbines 0-based
+    (``t0_x``, ``flow.t1_point_w_300``, now ``T1_x``, ``flow.T2_point_w_300``) and its wake
+    probes without their turbine (``flow.probe_3D_u3``, the snapshot plane
+    ``cross_probe_3D_u``; always behind the first turbine: now ``flow.T1_probe_3D_u3``,
+    ``cross_T1_probe_3D_u``), the flow model's default probes ``t0_3D`` (now
+    ``T1_probe_3D``). Every reader of such files (records, ``timeseries.nc``, ``run.json``
+    parameters, snapshot files) maps their keys through this one function, so old and new
+    files read alike and no record needs rewriting."""
+    name = _OLD_TURBINE.sub(
+        lambda m: f"{m.group('head')}{flow_prefix(int(m.group('index')))}", name)
+    name = _OLD_PROBE.sub(f"{flow_prefix(0)}probe_", name)
+    return _OLD_MODEL_PROBE.sub(lambda m: f"{m.group('turbine')}probe_", name)
+
+
+def current_names(mapping: Mapping[str, Any]) -> dict[str, Any]:
+    """``mapping`` with every key through :func:`current_signal_name` (ValueError when two
+    keys, an old and a new name of one signal, land on the same name)."""
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        new = current_signal_name(key)
+        if new in out:
+            raise ValueError(f"{key!r} and another key both name {new!r}")
+        out[new] = value
+    return out

@@ -1,6 +1,6 @@
 """``helix-cosim describe FMU``: what an FMU takes and gives, read from its
 modelDescription.xml (fmpy): every parameter with its start value, unit and description,
-then the inputs and outputs, numbered families (``t0_point_u_0`` ... ``t0_point_u_1535``)
+then the inputs and outputs, numbered families (``T1_point_u_0`` ... ``T1_point_u_511``)
 collapsed into one line each. ``fmpy info`` lists inputs and outputs only, not parameters."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _unit(variable: object) -> str:
 
 def _family_text(first: VariableLine, i0: str, member: VariableLine, i: str) -> str:
     """The description of a family: the members' text with their index written ``k`` where
-    they differ by it alone (``... at actuator point k of turbine 0``), else the first
+    they differ by it alone (``... at actuator point k of turbine T1``), else the first
     member's text."""
     if first.count > 1:
         return first.description

@@ -18,22 +18,26 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
+from helix_cosim import contracts  # noqa: E402
 from helix_cosim.analysis.plots import turbine_names  # noqa: E402
-from helix_cosim.cosim.recorder import open_timeseries  # noqa: E402
+from helix_cosim.cosim.recorder import open_timeseries, with_current_names  # noqa: E402
 from helix_cosim.turbine.data import turbine_scalar  # noqa: E402
 
 #: m, DTU 10 MW (circle drawn on the cross-sections): the tip radius of the flow FMU's rotor
 ROTOR_RADIUS = turbine_scalar("tip_radius")
+#: the probe plane drawn by default: 3 D behind the first turbine
+DEFAULT_PROBE = contracts.probe_label(contracts.PROBE_TURBINE, 3.0)
 
 
 def open_snapshots(folder: str | Path) -> xr.Dataset:
-    """The plane snapshots of one run (loaded into memory, file closed)."""
+    """The plane snapshots of one run (loaded into memory, file closed; the planes of an
+    older build under today's names, ``cross_T1_probe_3D_u``)."""
     path = Path(folder) / "flow" / "flow_snapshots.nc"
     if not path.is_file():
         raise ValueError(f"{path} does not exist: run the scenario with "
                          "[flow.parameters] snapshot_interval > 0")  # fmt: skip
     with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return ds.load()
+        return with_current_names(ds.load())
 
 
 def _snapshot_index(ds: xr.Dataset, time: float | None) -> int:
@@ -45,17 +49,19 @@ def _snapshot_index(ds: xr.Dataset, time: float | None) -> int:
 
 
 def _flow_parameters(folder: Path) -> dict[str, float]:
-    """The flow unit's parameters as run (run.json)."""
+    """The flow unit's parameters as run (run.json; an older build's names mapped to
+    today's)."""
     info = json.loads((folder / "run.json").read_text())
-    return info["units"].get("flow", {}).get("parameters", {})
+    return contracts.current_names(info["units"].get("flow", {}).get("parameters", {}))
 
 
 def _turbine_positions(folder: Path) -> list[tuple[float, float]]:
     """Hub (x, y) [m] of every turbine from the flow unit's parameters in run.json."""
     params = _flow_parameters(folder)
     out, i = [], 0
-    while f"t{i}_x" in params:
-        out.append((float(params[f"t{i}_x"]), float(params[f"t{i}_y"])))
+    while contracts.flow_signal(i, "x") in params:
+        out.append((float(params[contracts.flow_signal(i, "x")]),
+                    float(params[contracts.flow_signal(i, "y")])))
         i += 1
     return out
 
@@ -97,7 +103,7 @@ def plot_hub_snapshot(
 
 
 def plot_cross_section(
-    folders: list[str | Path], out: str | Path, probe: str = "probe_3D", t_start: float = 0.0
+    folders: list[str | Path], out: str | Path, probe: str = DEFAULT_PROBE, t_start: float = 0.0
 ) -> Path:
     """Cross-section of u [m/s] at a probe plane (default 3 D behind the first turbine): the
     last snapshot and the mean over the snapshots after ``t_start`` [s], per run, as seen

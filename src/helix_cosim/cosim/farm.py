@@ -74,7 +74,8 @@ def controller_unit(turbine: str) -> str:
 
 
 def flow_prefix(index: int) -> str:
-    """Prefix of the flow FMU's variables of the turbine at position ``index`` (0-based)."""
+    """Prefix of the flow FMU's variables of the turbine at position ``index`` (0-based):
+    ``T<index + 1>_``."""
     return contracts.flow_prefix(index)
 
 
@@ -84,7 +85,7 @@ def flow_position_parameter(index: int, axis: str) -> str:
 
 
 def is_field_signal(var: str) -> bool:
-    """Actuator-point vectors (``point_*``, ``t<i>_point_*``): exchanged every step but not
+    """Actuator-point vectors (``point_*``, ``T<n>_point_*``): exchanged every step but not
     recorded as time series (the flow unit writes fields to its own files)."""
     return contracts.is_point_signal(var)
 # ============================================================================================

@@ -30,6 +30,8 @@ import h5py
 import numpy as np
 import xarray as xr
 
+from helix_cosim import contracts
+
 #: samples per HDF5 chunk of every variable (8 kB of float64)
 _CHUNK = 1024
 
@@ -129,10 +131,19 @@ class Recorder:
         self.flushed_count = count
 
 
+def with_current_names(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with the variables an older build named otherwise (``flow.t0_x``,
+    ``flow.probe_3D_u3``, ``cross_probe_3D_u``) under today's names
+    (:func:`helix_cosim.contracts.current_signal_name`)."""
+    renames = {n: contracts.current_signal_name(str(n)) for n in ds.data_vars}
+    return ds.rename_vars({old: new for old, new in renames.items() if old != new})
+
+
 def open_timeseries(path: str | Path) -> xr.Dataset:
-    """Open a results ``timeseries.nc`` (or its results folder) fully into memory."""
+    """Open a results ``timeseries.nc`` (or its results folder) fully into memory, the
+    signals of an older build under today's names (:func:`with_current_names`)."""
     p = Path(path)
     if p.is_dir():
         p = p / "timeseries.nc"
     with xr.open_dataset(p, engine="h5netcdf") as ds:
-        return ds.load()
+        return with_current_names(ds.load())

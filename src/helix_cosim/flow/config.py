@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from helix_cosim.config import check_keys, described, from_dict
-from helix_cosim.contracts import N_AZIMUTHAL, N_RADIAL
+from helix_cosim.contracts import N_AZIMUTHAL, N_RADIAL, probe_label
 from helix_cosim.turbine.data import turbine_scalar
 
 from .fringe import FringeSettings
@@ -73,9 +73,10 @@ class ProbeSpec:
     """A wake probe ``distance`` rotor diameters behind ``turbine``.
 
     Attributes:
-        turbine: index of the turbine [-].
+        turbine: index of the turbine (0-based) [-].
         distance: streamwise distance in rotor diameters [-].
-        name: key prefix (default "t<turbine>_<distance>D").
+        name: key prefix (default ``T<turbine + 1>_probe_<distance>D``, the scenario's
+            turbine name: ``T1_probe_3D``).
     """
 
     turbine: int = 0
@@ -88,7 +89,7 @@ class ProbeSpec:
 
     @property
     def label(self) -> str:
-        return self.name or f"t{self.turbine}_{self.distance:g}D"
+        return self.name or probe_label(self.turbine, self.distance)
 
 
 @dataclass(frozen=True)

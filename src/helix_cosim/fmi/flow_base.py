@@ -1,12 +1,14 @@
 """Flow FMU base: the compact LES (``helix_cosim.flow.FlowModel``) as an FMI unit.
 
 One FMU per layout (number of turbines fixed when built, ``HelixFlow1T``, ``HelixFlow2T``).
-Per turbine i (0-based, ``t<i>_``): inputs ``t<i>_point_f{x,y,z}_<k>`` [N] (force on the fluid
-at actuator point k), outputs ``t<i>_point_{u,v,w}_<k>`` [m/s] and ``t<i>_rotor_wind_speed``;
-per probe (3, 5, 7 D behind turbine 0): ``probe_<d>D_u``, ``probe_<d>D_u3``,
-``probe_<d>D_wake_y``, ``probe_<d>D_wake_z``. Fields (plane snapshots, time means) go to NetCDF
-files in the string parameter ``output_dir`` (empty: no files). Variables and the actuator-point
-convention: docs/interfaces.md.
+Per turbine ``T<n>`` (the n-th of the layout, named as scenarios name it: ``T1``, ``T2``, ...;
+``contracts.flow_prefix``): parameters ``T<n>_x``, ``T<n>_y`` [m], inputs
+``T<n>_point_f{x,y,z}_<k>`` [N] (force on the fluid at actuator point k), outputs
+``T<n>_point_{u,v,w}_<k>`` [m/s] and ``T<n>_rotor_wind_speed``; per probe (3, 5, 7 D behind
+T1, ``contracts.probe_label``): ``T1_probe_<d>D_u``, ``T1_probe_<d>D_u3``,
+``T1_probe_<d>D_wake_y``, ``T1_probe_<d>D_wake_z``. Fields (plane snapshots, time means) go to
+NetCDF files in the string parameter ``output_dir`` (empty: no files). Variables and the
+actuator-point convention: docs/interfaces.md.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pythonfmu import Fmi2Causality
 # first: the persistent numba cache must be in place before the flow kernels are compiled
 import helix_cosim.fmi.kernel_cache  # noqa: F401
 from helix_cosim import contracts
+from helix_cosim.contracts import flow_signal
 from helix_cosim.flow.config import FlowConfig
 from helix_cosim.flow.grid import (
     DEFAULT_CORE_MARGIN,
@@ -52,7 +55,8 @@ INFLOW_KIND_ITEMS = (("uniform", "uniform laminar inflow (Case I)"),
                      ("turbulent", "turbulent neutral boundary layer (Case II)"))
 PRECISION_ITEMS = (("float32", "single-precision fields"),
                    ("float64", "double-precision fields"))
-PROBE_DISTANCES = (3.0, 5.0, 7.0)  # rotor diameters behind turbine 0
+PROBE_DISTANCES = contracts.PROBE_DISTANCES  # rotor diameters behind the first turbine (T1)
+PROBE_TURBINE = contracts.PROBE_TURBINE
 # The actuator grid must be the turbine FMU's: same point count, annuli from root to tip of the
 # turbine data (DTU 10 MW, TipRad 89.2 m).
 _ROTOR = load_turbine("dtu10mw")
@@ -65,10 +69,6 @@ def default_layout(n_turbines: int, grid: Grid = _G) -> list[tuple[float, float]
     """Hub (x, y) [m]: first rotor 3 D behind the inflow plane, then 5 D apart, centred in y."""
     return [(3.0 * ROTOR_DIAMETER + 5.0 * ROTOR_DIAMETER * i, 0.5 * grid.ly)
             for i in range(n_turbines)]
-
-
-def _probe_label(d: float) -> str:
-    return f"{d:g}D"
 
 
 #: the uniform grid's parameters: all set (non-zero) selects the uniform grid
@@ -135,11 +135,11 @@ def flow_config_from_parameters(
         "dt": dt, "kernel_width": kernel,
         "spin_up": val("spin_up"), "air_density": val("air_density"),
         "precision": PRECISIONS[prec],
-        "turbines": [{"x": val(f"t{i}_x"), "y": val(f"t{i}_y"), "n_radial": N_RADIAL,
+        "turbines": [{"x": val(flow_signal(i, "x")), "y": val(flow_signal(i, "y")),
+                      "n_radial": N_RADIAL,
                       "n_azimuthal": N_AZIMUTHAL, "root_radius": ROOT_RADIUS,
                       "tip_radius": TIP_RADIUS} for i in range(n_turbines)],
-        "probes": [{"turbine": 0, "distance": d, "name": f"probe_{_probe_label(d)}"}
-                   for d in PROBE_DISTANCES],
+        "probes": [{"turbine": PROBE_TURBINE, "distance": d} for d in PROBE_DISTANCES],
         "output": {"directory": output_dir, "snapshot_interval": val("snapshot_interval")},
     })  # fmt: skip
 
@@ -200,24 +200,26 @@ class FlowFmuBase(HelixFmuBase):
               f"${FLOW_OUTPUT_ENV}, else no files)", "", kind="string"),
         ]
         for i, (x, y) in enumerate(default_layout(cls.n_turbines)):
+            t = contracts.turbine_label(i)
             specs += [
-                v(f"t{i}_x", "parameter", "m", f"hub x of turbine {i}", x),
-                v(f"t{i}_y", "parameter", "m", f"hub y of turbine {i}", y),
-                v(f"t{i}_rotor_wind_speed", "output", "m/s",
-                  f"disk-averaged axial velocity at turbine {i} (filtered-disk corrected)"),
+                v(flow_signal(i, "x"), "parameter", "m", f"hub x of turbine {t}", x),
+                v(flow_signal(i, "y"), "parameter", "m", f"hub y of turbine {t}", y),
+                v(flow_signal(i, "rotor_wind_speed"), "output", "m/s",
+                  f"disk-averaged axial velocity at turbine {t} (filtered-disk corrected)"),
             ]
-            specs += point_specs(f"t{i}_", "output", "input", f"of turbine {i}")
+            specs += point_specs(contracts.flow_prefix(i), "output", "input", f"of turbine {t}")
+        behind = contracts.turbine_label(PROBE_TURBINE)
         for d in PROBE_DISTANCES:
-            lab = _probe_label(d)
+            at = f"{d:g}D behind {behind}"
+            u, u3, wake_y, wake_z = (contracts.probe_output(d, q)
+                                     for q in contracts.PROBE_QUANTITIES)
             specs += [
-                v(f"probe_{lab}_u", "output", "m/s", f"rotor-disk average of u {lab} behind "
-                  "turbine 0"),
-                v(f"probe_{lab}_u3", "output", "m3/s3", f"rotor-disk average of u^3 {lab} "
-                  "behind turbine 0"),
-                v(f"probe_{lab}_wake_y", "output", "m", f"wake centre y {lab} behind turbine "
-                  "0 (deficit centroid; the hub axis when there is no deficit)"),
-                v(f"probe_{lab}_wake_z", "output", "m", f"wake centre z {lab} behind turbine "
-                  "0 (deficit centroid; the hub axis when there is no deficit)"),
+                v(u, "output", "m/s", f"rotor-disk average of u {at}"),
+                v(u3, "output", "m3/s3", f"rotor-disk average of u^3 {at}"),
+                v(wake_y, "output", "m", f"wake centre y {at} (deficit centroid; the hub axis "
+                  "when there is no deficit)"),
+                v(wake_z, "output", "m", f"wake centre z {at} (deficit centroid; the hub axis "
+                  "when there is no deficit)"),
             ]
         # at t = 0 the flow is the inflow of the parameters: no output depends on the forces
         parameters = tuple(s.name for s in specs if s.causality == "parameter")
@@ -254,14 +256,14 @@ class FlowFmuBase(HelixFmuBase):
         self._model.initialize()
         self._built = (key, self._model)
         # (3, N_POINTS) views of the FMI values: the model's arrays are copied in and out
-        self._velocity_rows = [point_rows(self.block(velocity_block(f"t{i}_")))
-                               for i in range(self.n_turbines)]
-        self._force_rows = [point_rows(self.block(force_block(f"t{i}_")))
-                            for i in range(self.n_turbines)]
-        self._wind_speed_names = [f"t{i}_rotor_wind_speed" for i in range(self.n_turbines)]
+        prefixes = [contracts.flow_prefix(i) for i in range(self.n_turbines)]
+        self._velocity_rows = [point_rows(self.block(velocity_block(p))) for p in prefixes]
+        self._force_rows = [point_rows(self.block(force_block(p))) for p in prefixes]
+        self._wind_speed_names = [f"{p}rotor_wind_speed" for p in prefixes]
         # probe outputs: (model key, FMI name, value when the wake centre is undefined: the
-        # hub axis of turbine 0), built once rather than every step
-        hub_y, hub_z = self.value("t0_y"), self.value("hub_height")
+        # hub axis of the probes' turbine), built once rather than every step
+        hub_y = self.value(flow_signal(PROBE_TURBINE, "y"))
+        hub_z = self.value("hub_height")
         self._probe_outputs = []
         for key in self._model.probe_values():
             name = key.replace("_u_disk", "_u").replace("_u3_disk", "_u3")

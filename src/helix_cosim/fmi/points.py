@@ -36,7 +36,7 @@ def point_specs(prefix: str, velocity_causality: str, force_causality: str,
                 where: str) -> list[VariableSpec]:
     """Variable specs of the velocities [m/s] and forces on the fluid [N] at every point, as
     the blocks :func:`velocity_block` and :func:`force_block`; ``where`` completes the
-    descriptions (e.g. "of turbine 0")."""
+    descriptions (e.g. "of turbine T1")."""
     specs = []
     for names, axis in zip(velocity_names(prefix), FORCE_COMPONENTS, strict=True):
         specs += [VariableSpec(name, velocity_causality, "m/s",

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from helix_cosim import contracts
 from helix_cosim.cosim.recorder import open_timeseries
 
 #: series kept in a record: (key in the record, signal in timeseries.nc)
@@ -27,8 +28,9 @@ COMPACT_SIGNALS: tuple[tuple[str, str], ...] = (
     ("aero_power_T1", "T1_turbine.aero_power"),
     ("thrust_T1", "T1_turbine.thrust"),
     ("rotor_speed_T1", "T1_turbine.rotor_speed"),
-    *[(f"u3_{d}", f"flow.probe_{d}_u3") for d in ("3D", "5D", "7D")],
-    *[(f"u_{d}", f"flow.probe_{d}_u") for d in ("3D", "5D", "7D")],
+    *[(f"u3_{d:g}D", f"flow.{contracts.probe_output(d, 'u3')}")
+      for d in contracts.PROBE_DISTANCES],
+    *[(f"u_{d:g}D", f"flow.{contracts.probe_output(d, 'u')}") for d in contracts.PROBE_DISTANCES],
 )
 #: distance of the near-wake plane behind the first rotor [rotor diameters]
 NEAR_WAKE_D = 1.0

@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from helix_cosim.cosim.recorder import open_timeseries
+from helix_cosim import contracts
+from helix_cosim.cosim.recorder import open_timeseries, with_current_names
 from helix_cosim.study.cases import (
     BASELINE_STROUHAL,
     FIRST_ROTOR_X_D,
@@ -61,8 +62,8 @@ FORMAT_VERSION = 1
 RUNS_SUBDIR = "runs"
 #: cross-planes of the mean field kept, behind the first rotor [rotor diameters]
 CROSS_PLANES_D = (3.0, 5.0, 7.0)
-#: Case I snapshot plane kept for the wake-phase figure
-SNAPSHOT_PLANE = "cross_probe_3D_u"
+#: Case I snapshot plane kept for the wake-phase figure (the flow unit's 3 D probe plane)
+SNAPSHOT_PLANE = f"cross_{contracts.probe_label(contracts.PROBE_TURBINE, 3.0)}_u"
 #: signals of the time series that are not kept (none of the report's; large in number)
 DROPPED_SIGNALS = re.compile(r"(^|\.)point_")
 #: run.json entries a record keeps (the report's timing section and pitch limits use them)
@@ -106,7 +107,8 @@ def _mean_planes(means: xr.Dataset, hub_y: float) -> dict[str, xr.DataArray]:
 
 def _last_period_snapshots(path: Path, period: float) -> dict[str, xr.DataArray]:
     """The snapshots of :data:`SNAPSHOT_PLANE` within the last excitation period."""
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
+    with xr.open_dataset(path, engine="h5netcdf") as raw:
+        ds = with_current_names(raw)
         if SNAPSHOT_PLANE not in ds:
             return {}
         t = ds["time"].values
@@ -250,15 +252,20 @@ def read_record(json_path: Path) -> StudyRun:
     if meta.get("format") != FORMAT_VERSION:
         raise ValueError(f"study record {json_path} has format {meta.get('format')!r}; this "
                          f"version reads {FORMAT_VERSION}")  # fmt: skip
-    series = xr.Dataset(
-        {k[len("series/"):]: ("time", v) for k, v in arrays.items() if k.startswith("series/")},
-        coords={"time": arrays["time"]},
-    )
-    fields = {
-        key: xr.DataArray(arrays[f"field/{key}"], dims=dims,
-                          coords={d: arrays[f"coord/{key}/{d}"] for d in dims})  # fmt: skip
-        for key, dims in meta.get("field_dims", {}).items()
-    }
+    # a record keeps the names of the build that ran it: read under today's names
+    try:
+        series = xr.Dataset(
+            contracts.current_names({k[len("series/"):]: ("time", v) for k, v in arrays.items()
+                                     if k.startswith("series/")}),
+            coords={"time": arrays["time"]},
+        )
+        fields = contracts.current_names({
+            key: xr.DataArray(arrays[f"field/{key}"], dims=dims,
+                              coords={d: arrays[f"coord/{key}/{d}"] for d in dims})
+            for key, dims in meta.get("field_dims", {}).items()
+        })
+    except ValueError as exc:
+        raise ValueError(f"study record {json_path}: {exc}") from exc
     info = {k: v for k, v in meta.items() if k not in ("identity", "run_info", "field_dims")}
     return StudyRun(json_path, meta["identity"], series, meta["run_info"], fields, info)
 

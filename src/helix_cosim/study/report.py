@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from helix_cosim import contracts
 from helix_cosim.study.cases import (
     BASELINE_CASE,
     BASELINE_STROUHAL,
@@ -398,8 +399,8 @@ def wake_rotation(runs: list[StudyRun]) -> list[str]:
         t = run.ds["time"].values[run.window]
         hub_y = 0.5 * domain_width(run.identity["grid"])
         rate = wake_rotation_rate(
-            t, run.series("flow.probe_3D_wake_y"), run.series("flow.probe_3D_wake_z"), hub_y,
-            HUB_HEIGHT,
+            t, run.series(f"flow.{contracts.probe_output(3.0, 'wake_y')}"),
+            run.series(f"flow.{contracts.probe_output(3.0, 'wake_z')}"), hub_y, HUB_HEIGHT,
         )
         sense = "counter-clockwise" if rate > 0 else "clockwise"
         out.append(
@@ -548,7 +549,7 @@ DEFINITIONS = """\
 Definitions:
 - Power: generator power; variance: time variance after the spin-up.
 - Available wind energy at 3/5/7 D: the rotor-disk average of the **time-mean u^3** on a disk of
-  the rotor's radius coaxial with T1 (the flow unit's `probe_<d>D_u3`, 12 x 36 polar points),
+  the rotor's radius coaxial with T1 (the flow unit's `T1_probe_<d>D_u3`, 12 x 36 polar points),
   i.e. the mean streamwise flux of streamwise kinetic energy through that disk divided by
   rho/2; on the single-turbine layout.
 - Pitch activity of T1 (absolute, all three blades pooled): mean |pitch rate|, pitch-rate

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from helix_cosim import contracts
 from helix_cosim.study.cases import (
     BASELINE_CASE,
     BASELINE_STROUHAL,
@@ -70,7 +71,7 @@ from helix_cosim.study.metrics import (
     relative_change,
 )
 
-PROBE_DISTANCES = ("3D", "5D", "7D")
+PROBE_DISTANCES = tuple(f"{d:g}D" for d in contracts.PROBE_DISTANCES)  # column labels
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,11 @@ class Relative:
 
 def _signal(name: str) -> Callable[[StudyRun], np.ndarray]:
     return lambda run: run.series(name)
+
+
+def _probe_signal(distance: str, quantity: str) -> str:
+    """The recorded series of the flow unit's probe ``distance`` ("3D") behind T1."""
+    return f"flow.{contracts.probe_output(float(distance.removesuffix('D')), quantity)}"
 
 
 def _turbine_names(n: int) -> list[str]:
@@ -121,7 +127,7 @@ SINGLE_RELATIVE = [
     Relative("var_power_T1_pct", _signal("T1_turbine.generator_power"), "var", "var power T1"),
     Relative("var_thrust_T1_pct", _signal("T1_turbine.thrust"), "var", "var thrust T1"),
     *[
-        Relative(f"energy_{d}_pct", _signal(f"flow.probe_{d}_u3"), "mean", f"energy {d}")
+        Relative(f"energy_{d}_pct", _signal(_probe_signal(d, "u3")), "mean", f"energy {d}")
         for d in PROBE_DISTANCES
     ],
 ]
@@ -163,11 +169,11 @@ SINGLE_LOADS = turbine_loads("T1")
 TWO_LOADS = farm_loads(2)
 SWEEP_RELATIVE = [
     *[
-        Relative(f"energy_{d}_pct", _signal(f"flow.probe_{d}_u3"), "mean", f"energy {d}")
+        Relative(f"energy_{d}_pct", _signal(_probe_signal(d, "u3")), "mean", f"energy {d}")
         for d in PROBE_DISTANCES
     ],
     *[
-        Relative(f"u_{d}_pct", _signal(f"flow.probe_{d}_u"), "mean", f"u {d}")
+        Relative(f"u_{d}_pct", _signal(_probe_signal(d, "u")), "mean", f"u {d}")
         for d in PROBE_DISTANCES
     ],
 ]
