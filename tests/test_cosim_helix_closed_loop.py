@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import bem_scenario
+from fmu_helpers import open_fmu
 
 from helix_cosim.control import helix_closed_loop as cl
 from helix_cosim.control.mbc import mbc_forward
@@ -213,18 +214,8 @@ def test_too_large_reference_saturates_without_windup(runs: dict) -> None:
 def test_fmu_state_round_trip_is_exact(fmu_dir: Path) -> None:
     """Serialised state (data only) restored into the running FMU: the closed loop's filter,
     integrators and rate-limit memory continue bit for bit."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    path = fmu_dir / "HelixControllerHelixClosedLoop.fmu"
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="state")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
+    fmu = open_fmu(fmu_dir / "HelixControllerHelixClosedLoop.fmu", "state")
+    slave, vr = fmu.slave, fmu.vr
     names = ["azimuth", *(f"root_moment_oop_{b}" for b in (1, 2, 3))]
 
     def step(k: int) -> list[float]:

@@ -10,22 +10,18 @@ import sys
 from pathlib import Path
 
 import pytest
+from fmu_helpers import HELPERS_DIR
 
 from helix_cosim.fmi import kernel_cache
 
 CHILD = r"""
 import json, sys, tempfile
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import extract
+sys.path.insert(0, sys.argv[2])
+from fmu_helpers import open_fmu
 path = sys.argv[1]
-md = read_model_description(path)
 unzip = extract(path, unzipdir=tempfile.mkdtemp(prefix="kernel_cache_test_"))
-s = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="cache")
-s.instantiate()
-s.setupExperiment(startTime=0.0)
-s.enterInitializationMode()
-s.exitInitializationMode()
+s = open_fmu(path, "cache", unzip=unzip).slave
 s.doStep(0.0, 0.8)
 s.terminate()
 s.freeInstance()
@@ -63,8 +59,9 @@ def _start(fmu: Path, cache: Path) -> subprocess.Popen:
     env = {**os.environ, kernel_cache.CACHE_ENV: str(cache)}
     env.pop("NUMBA_CACHE_DIR", None)
     env.pop("HELIX_COSIM_FLOW_OUTPUT_DIR", None)  # left by earlier runs in this process: no files
-    return subprocess.Popen([sys.executable, "-c", CHILD, str(fmu)], env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=fmu.parent)
+    return subprocess.Popen([sys.executable, "-c", CHILD, str(fmu), str(HELPERS_DIR)], env=env,
+                            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=fmu.parent)
 
 
 def _finish(proc: subprocess.Popen) -> list[str]:

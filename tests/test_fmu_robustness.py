@@ -8,18 +8,23 @@ answers getters and is freed without crashing the host. The child then exits nor
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from fmu_helpers import HELPERS_DIR
 
 CHILD = r'''
 import json, math, sys, time
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+sys.path.insert(0, sys.argv[3])
+from fmu_helpers import open_fmu
 
 path = sys.argv[1]
 md = read_model_description(path)
@@ -36,18 +41,9 @@ CALLBACKS = fmi2CallbackFunctions()
 CALLBACKS.logger = fmi2CallbackLoggerTYPE(log)
 
 
-def new(name, init=True, params=None):
-    s = FMU2Slave(guid=md.guid, unzipDirectory=UNZIP,
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
-    s.setDebugLogging(True, [c.name for c in md.logCategories])
-    s.setupExperiment(startTime=0.0)
-    if init:
-        s.enterInitializationMode()
-        for k, v in (params or {}).items():
-            s.setReal([VR[k]], [v])
-        s.exitInitializationMode()
-    return s
+def new(name, init=True):
+    return open_fmu(path, name, initialize=init, md=md, unzip=UNZIP, callbacks=CALLBACKS,
+                    logging_on=True).slave
 
 
 def call(rec, label, f, *args):
@@ -150,8 +146,11 @@ SCENARIOS = ("before_init", "zero_step", "nan_step", "negative_step", "huge_step
 FMI_OK, FMI_ERROR, FMI_FATAL = 0, 3, 4
 
 
+@functools.cache
 def _run(fmu: Path) -> dict:
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(fmu), ",".join(SCENARIOS)],
+    """Every scenario on ``fmu`` in one child process (once per FMU and session)."""
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(fmu), ",".join(SCENARIOS),
+                           str(HELPERS_DIR)],
                           capture_output=True, text=True, timeout=300, cwd=fmu.parent)
     assert proc.returncode == 0, (f"the host process died (exit {proc.returncode}):\n"
                                   f"{proc.stderr[-3000:]}")
@@ -245,13 +244,12 @@ def test_messages_are_printf_safe() -> None:
     assert fmu.log_queue[-1].msg == "rated at 100 %% of %%s"
 
 
-def test_enumeration_and_constants_take_only_their_values(probe: tuple[str, dict]) -> None:
-    """inflow_mode is an Enumeration: an item value outside {0, 1} is refused with a logged
-    error naming the items, a Real (0.5) cannot be set at all; the actuator-grid size is a
-    constant of the build: readable, never set. The instance goes on in bem mode."""
-    model, out = probe
-    if model != "HelixTurbine":
-        pytest.skip("the controller FMU has no Integer variables")
+def test_enumeration_and_constants_take_only_their_values(fmu_dir: Path) -> None:
+    """The turbine's inflow_mode is an Enumeration: an item value outside {0, 1} is refused
+    with a logged error naming the items, a Real (0.5) cannot be set at all; the
+    actuator-grid size is a constant of the build: readable, never set. The instance goes on
+    in bem mode. (The ROSCO controller's Integer ``mode``: tests/test_rosco.py.)"""
+    out = _run(fmu_dir / "HelixTurbine.fmu")  # the same child run as the probe's
     rec = out["results"]["enumeration"]
     reasons = _reasons(out, "enumeration")
     assert _refused(rec["refused"]) and "allowed 0 (bem), 1 (coupled)" in reasons

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import HELPERS_DIR
 
 from helix_cosim.fmi import fmu_state
 from helix_cosim.turbine.model import TurbineConfig, TurbineModel
@@ -22,7 +23,10 @@ CHILD = r'''
 import json, os, pickle, struct, sys
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+sys.path.insert(0, sys.argv[3])
+from fmu_helpers import open_fmu
 
 path, marker = sys.argv[1], sys.argv[2]
 md = read_model_description(path)
@@ -37,14 +41,7 @@ INPUT = VR["generator_torque_command" if md.modelName == "HelixTurbine" else "ro
 
 
 def new(name):
-    s = FMU2Slave(guid=md.guid, unzipDirectory=UNZIP,
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
-    s.setDebugLogging(True, [c.name for c in md.logCategories])
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    return s
+    return open_fmu(path, name, md=md, unzip=UNZIP, callbacks=CALLBACKS, logging_on=True).slave
 
 
 def run(s, k0, n):
@@ -147,7 +144,7 @@ print(json.dumps(out))
 def states(request: pytest.FixtureRequest, fmu_dir: Path, tmp_path_factory) -> dict:
     marker = tmp_path_factory.mktemp("marker") / "code_ran"
     fmu = fmu_dir / f"{request.param}.fmu"
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(fmu), str(marker)],
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(fmu), str(marker), str(HELPERS_DIR)],
                           capture_output=True, text=True, timeout=300, cwd=fmu.parent)
     assert proc.returncode == 0, f"exit {proc.returncode}:\n{proc.stderr[-3000:]}"
     return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -9,9 +9,9 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from fmu_helpers import open_fmu
 
 from helix_cosim.fmi.build import RECIPES, ROSCO_MODEL, rosco_missing
 
@@ -81,16 +81,9 @@ def test_controller_fmu_alone_answers_sensibly(fmu_dir: Path) -> None:
 
 
 def test_state_save_and_restore_is_exact(fmu_dir: Path) -> None:
-    path = fmu_dir / "HelixTurbine.fmu"
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="state")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.setReal([vr["initial_rotor_speed"]], [0.75])
-    slave.exitInitializationMode()
+    fmu = open_fmu(fmu_dir / "HelixTurbine.fmu", "state",
+                   parameters={"initial_rotor_speed": 0.75})
+    slave, vr = fmu.slave, fmu.vr
     slave.setReal([vr["pitch_command_1"], vr["generator_torque_command"]], [0.05, 1.0e5])
     for k in range(20):
         slave.doStep(k * 0.1, 0.1)
@@ -114,22 +107,15 @@ def test_state_save_and_restore_is_exact(fmu_dir: Path) -> None:
 def test_turbine_fmu_coupled_mode_point_interface(fmu_dir: Path) -> None:
     """Coupled mode: velocities in, forces out at 16 x 32 actuator points; the forces on the
     fluid sum to minus the rotor thrust."""
-    path = fmu_dir / "HelixTurbine.fmu"
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     n = 16 * 32
+    # inflow_mode, an Enumeration, is set as an Integer; a uniform 6 m/s axial velocity at
+    # every point (as if induced from 9 m/s)
+    fmu = open_fmu(fmu_dir / "HelixTurbine.fmu", "coupled", parameters={
+        "inflow_mode": 1, "initial_rotor_speed": 0.75,
+        **{f"point_u_{k}": 6.0 for k in range(n)}})
+    slave, vr = fmu.slave, fmu.vr
     assert all(f"point_{c}_{k}" in vr for c in "uvw" for k in (0, n - 1))
     assert f"point_u_{n}" not in vr
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="coupled")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    slave.setInteger([vr["inflow_mode"]], [1])  # an Enumeration: set as an Integer
-    slave.setReal([vr["initial_rotor_speed"]], [0.75])
-    slave.enterInitializationMode()
-    # a uniform 6 m/s axial velocity at every point (as if induced from 9 m/s)
-    slave.setReal([vr[f"point_u_{k}"] for k in range(n)], [6.0] * n)
-    slave.exitInitializationMode()
     slave.setReal([vr["generator_torque_command"]], [5.0e4])
     slave.doStep(0.0, 0.5)
     fx = np.array(slave.getReal([vr[f"point_fx_{k}"] for k in range(n)]))

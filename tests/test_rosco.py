@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import bem_scenario
+from fmpy import read_model_description
+from fmu_helpers import open_fmu
 
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.cosim.runner import run_scenario
@@ -142,18 +144,10 @@ def test_region2_rotor_speed_follows_each_torque_law(fmu_dir: Path, rosco_files:
 def _drive(fmu: Path, parameters: dict[str, float], n: int = 2400, dt: float = 0.05,
            rotor_speed: float = 0.7566) -> tuple[np.ndarray, np.ndarray]:
     """Run a controller FMU alone with a constant region-2 rotor speed: (t, pitch [n, 3])."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="drive")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
+    opened = open_fmu(fmu, "drive", initialize=False)
+    slave, vr = opened.slave, opened.vr
     slave.enterInitializationMode()
-    slave.setReal([vr[k] for k in parameters], list(parameters.values()))
+    opened.set(parameters)  # by FMI type: ``mode`` is an Integer
 
     def inputs(t: float) -> None:
         names = ["azimuth", "rotor_speed", "generator_speed", "wind_speed"]
@@ -210,6 +204,33 @@ def test_baseline_mode_has_no_excitation_and_a_bad_mode_is_refused(fmu_dir: Path
     assert np.abs(base).max() < 1e-6
     with pytest.raises(Exception):  # noqa: B017 - fmpy raises a plain exception on failure
         _drive(fmu_dir / "HelixControllerRosco.fmu", {"mode": 5}, n=10)
+
+
+def test_mode_is_an_integer_whose_other_values_are_refused_by_name(fmu_dir: Path) -> None:
+    """``mode`` is declared an FMI Integer (like the turbine's flags): a Real cannot be set
+    on it, and a whole number that is no mode fails the initialisation with a logged error
+    that lists the modes."""
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    path = fmu_dir / "HelixControllerRosco.fmu"
+    mode = next(v for v in read_model_description(str(path)).modelVariables
+                if v.name == "mode")
+    assert (mode.type, mode.causality, mode.start) == ("Integer", "parameter", "0")
+    messages: list[str] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda _env, _inst, _status, _cat, msg: messages.append(msg.decode()))
+    fmu = open_fmu(path, "bad_mode", initialize=False, callbacks=callbacks, logging_on=True)
+    fmu.slave.enterInitializationMode()
+    with pytest.raises(Exception):  # noqa: B017 - fmpy raises a plain exception on failure
+        fmu.slave.setReal([fmu.vr["mode"]], [1.0])
+    assert any("(mode) is not a Real" in m for m in messages)
+    fmu.set({"mode": 7})
+    with pytest.raises(Exception):  # noqa: B017
+        fmu.slave.exitInitializationMode()
+    assert any("mode 7: allowed -1 (as_in_file), 0 (baseline), 1 (helix_ccw)" in m
+               for m in messages), messages[-3:]
+    fmu.slave.freeInstance()
 
 
 def test_rosco_in_a_short_les_run(fmu_dir: Path, tmp_path: Path) -> None:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 from conftest import bem_scenario
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description
+from fmu_helpers import open_fmu
 
 from helix_cosim.cosim.scenario import scenario_from_dict
 from helix_cosim.fmi.build import FmuBuildError, build_all
@@ -37,14 +37,10 @@ def test_build_time_parameters_become_start_values(tmp_path: Path) -> None:
     assert float(start["moment_filter_frequency"]) == pytest.approx(0.0523)
     assert float(start["azimuth_offset"]) == pytest.approx(0.2718)
     # the FMU's own defaults agree with its XML (no master sets them here)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                      modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="tuned_check")
-    slave.instantiate()
-    got = slave.getReal([vr["moment_filter_damping"], vr["amplitude_gain"]])
+    opened = open_fmu(fmu, "tuned_check", initialize=False, md=md)
+    got = opened.get(["moment_filter_damping", "amplitude_gain"])
     assert got == pytest.approx([0.52, 0.9968])
-    slave.terminate()
+    opened.slave.terminate()
 
 
 def test_unknown_tuned_parameter_is_refused(tmp_path: Path) -> None:

@@ -62,10 +62,12 @@ DEFAULT_AWC_KP = 0.2
 DEFAULT_AWC_TIME_CONSTANT = 20.0
 
 ROSCO_PARAMETERS: tuple[VariableSpec, ...] = (
-    VariableSpec("mode", "parameter", "1", "0 = baseline (greedy region 2, PI above rated), "
+    # an Integer, not an Enumeration: FMI 2.0 enumerations of our build count from 0 and the
+    # modes start at -1; any other whole number is refused at initialisation, naming these
+    VariableSpec("mode", "parameter", "", "0 = baseline (greedy region 2, PI above rated), "
                  "1 = helix CCW, 2 = helix CW (open loop, ROSCO AWC_Mode 1), 3 = helix CCW, "
                  "4 = helix CW (closed loop on the tilt/yaw moments, ROSCO AWC_Mode 4 PR), "
-                 "-1 = AWC entries as in the DISCON.IN", 0.0),
+                 "-1 = AWC entries as in the DISCON.IN", 0, kind="integer"),
     VariableSpec("amplitude", "parameter", "rad", "helix blade pitch amplitude (AWC_amp)",
                  math.radians(2.5)),
     VariableSpec("strouhal", "parameter", "1", "Strouhal number St = f_e D / U",
