@@ -61,7 +61,9 @@ def test_a_layout_scenario_builds_its_turbines(fmu_dir: Path) -> None:
         ({"kind": "row", "rows": 0}, "layout.rows", "whole number >= 1"),
         ({"kind": "row", "rows": 2, "columns": 2}, "layout.columns", 'kind = "grid"'),
         ({"kind": "grid", "rows": 2, "columns": 2, "spacing": -5.0}, "layout.spacing", "> 0"),
-        ({"kind": "row", "rows": 2, "spacng": 5.0}, "layout.spacng", "allowed keys"),
+        ({"kind": "row", "rows": 2, "spacng": 5.0}, "layout.spacng",
+         "unknown key; allowed keys: centre_y, columns, controller_parameters, first_x"),
+        ([2, 2], "layout", "must be a table, got list"),
     ],
 )
 def test_bad_layouts_name_the_key(layout: dict, key: str, fragment: str) -> None:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
+from typing import Any
+
 
 class ScenarioError(ValueError):
     """Invalid scenario input, detected before anything runs."""
@@ -10,6 +13,22 @@ class ScenarioError(ValueError):
         self.source = source
         self.key = key
         super().__init__(f"{source}: {key}: {message}")
+
+
+def check_keys(source: str, where: str, table: Any, allowed: Collection[str]) -> dict[str, Any]:
+    """``table`` (the scenario's table ``where``, "" for the top level) when it is a table of
+    ``allowed`` keys only; else a ScenarioError naming the file, the first unknown key
+    (``layout.spacng``) and the allowed keys. The one unknown-key check of every scenario
+    table."""
+    if not isinstance(table, dict):
+        raise ScenarioError(source, where, f"must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ScenarioError(
+            source, f"{where}.{unknown[0]}" if where else unknown[0],
+            f"unknown key; allowed keys: {', '.join(sorted(allowed))}",
+        )
+    return table
 
 
 class SimulationError(RuntimeError):

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.cosim.errors import ScenarioError, check_keys
 from helix_cosim.turbine.data import turbine_scalar
 
 LAYOUT_KINDS = ("row", "grid")
@@ -59,12 +59,7 @@ def _length(source: str, key: str, value: Any, positive: bool) -> float:
 def layout_turbines(source: str, raw: Any) -> list[dict[str, Any]]:
     """The ``[[turbines]]`` entries of a ``[layout]`` table (ScenarioError naming the key
     and the allowed values for a bad one)."""
-    if not isinstance(raw, dict):
-        raise ScenarioError(source, "layout", "must be a table")
-    unknown = sorted(set(raw) - LAYOUT_KEYS)
-    if unknown:
-        raise ScenarioError(source, f"layout.{unknown[0]}",
-                            f"unknown key; allowed keys: {', '.join(sorted(LAYOUT_KEYS))}")
+    check_keys(source, "layout", raw, LAYOUT_KEYS)
     kind = raw.get("kind")
     if kind not in LAYOUT_KINDS:
         raise ScenarioError(source, "layout.kind",

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from helix_cosim import contracts
-from helix_cosim.cosim.errors import ScenarioError
+from helix_cosim.cosim.errors import ScenarioError, check_keys
 from helix_cosim.cosim.farm import (
     DEFAULT_RECORD,
     FLOW_HUB_HEIGHT,
@@ -183,18 +183,6 @@ class Scenario:
 
 
 # --------------------------------------------------------------------------------------------
-def _check_keys(source: str, where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
-    if not isinstance(table, dict):
-        raise ScenarioError(source, where, f"must be a table, got {type(table).__name__}")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ScenarioError(
-            source, f"{where}.{unknown[0]}" if where else unknown[0],
-            f"unknown key; allowed keys: {', '.join(sorted(allowed))}",
-        )
-    return table
-
-
 def _number(source: str, key: str, value: Any, *, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(source, key, f"must be a number, got {value!r}")
@@ -499,7 +487,7 @@ class _Context:
 
 def _parse_meta(source: str, raw: dict[str, Any], default_name: str) -> tuple[str, dict]:
     """``[scenario]``: the name (a plain folder name) and the table (description later)."""
-    meta = _check_keys(source, "scenario", raw.get("scenario", {}), _SCENARIO_KEYS)
+    meta = check_keys(source, "scenario", raw.get("scenario", {}), _SCENARIO_KEYS)
     name = _text(source, "scenario.name", meta.get("name", default_name))
     if not name or any(c in name for c in "/\\ "):
         raise ScenarioError(source, "scenario.name", f"must be a plain folder name, got {name!r}")
@@ -508,7 +496,7 @@ def _parse_meta(source: str, raw: dict[str, Any], default_name: str) -> tuple[st
 
 def _parse_wind(source: str, raw: dict[str, Any]) -> tuple[float, float]:
     """``[wind]``: speed [m/s] and shear exponent [-], in their plausible ranges."""
-    wind = _check_keys(source, "wind", raw.get("wind", {}), _WIND_KEYS)
+    wind = check_keys(source, "wind", raw.get("wind", {}), _WIND_KEYS)
     wind_speed = _number(source, "wind.speed", wind.get("speed", 9.0), positive=True)
     check_range(source, "wind.speed", wind_speed, wind_speed_range())
     shear = _number(source, "wind.shear_exponent", wind.get("shear_exponent", 0.0))
@@ -519,8 +507,8 @@ def _parse_wind(source: str, raw: dict[str, Any]) -> tuple[float, float]:
 def _parse_template(source: str, raw: dict[str, Any]) -> _Template:
     """``[template.turbine]`` and ``[template.controller]``: keys and record lists (their
     parameters are converted per turbine, where the error names them)."""
-    template = _check_keys(source, "template", raw.get("template", {}), _TEMPLATE_KEYS)
-    tables = {role: _check_keys(source, f"template.{role}", template.get(role, {}),
+    template = check_keys(source, "template", raw.get("template", {}), _TEMPLATE_KEYS)
+    tables = {role: check_keys(source, f"template.{role}", template.get(role, {}),
                                 _ROLE_TEMPLATE_KEYS)
               for role in ("turbine", "controller")}
     records = {role: _string_list(source, f"template.{role}.record",
@@ -574,7 +562,7 @@ def _parse_turbine(ctx: _Context, i: int, t_raw: Any,
     """One ``[[turbines]]`` entry: the turbine and its controller and turbine units."""
     source, base_dir, sim, tables = ctx.source, ctx.base_dir, ctx.sim, ctx.template.tables
     key = f"turbines[{i}]"
-    t_raw = _check_keys(source, key, t_raw, _TURBINE_KEYS)
+    t_raw = check_keys(source, key, t_raw, _TURBINE_KEYS)
     tname = str(t_raw.get("name", f"T{i + 1}"))
     if not tname.isidentifier():
         raise ScenarioError(source, f"{key}.name", f"must be an identifier, got {tname!r}")
@@ -636,7 +624,7 @@ def _parse_units(source: str, base_dir: Path, raw: dict[str, Any],
     units: list[UnitSpec] = []
     for i, u_raw in enumerate(_table_list(source, "units", raw.get("units", []))):
         key = f"units[{i}]"
-        u_raw = _check_keys(source, key, u_raw, _UNIT_KEYS)
+        u_raw = check_keys(source, key, u_raw, _UNIT_KEYS)
         if "name" not in u_raw or "fmu" not in u_raw:
             raise ScenarioError(source, key, "needs name and fmu")
         uname = str(u_raw["name"])
@@ -661,7 +649,7 @@ def _parse_connections(source: str, raw: dict[str, Any]) -> list[Connection]:
     connections: list[Connection] = []
     for i, c_raw in enumerate(_table_list(source, "connections", raw.get("connections", []))):
         key = f"connections[{i}]"
-        c_raw = _check_keys(source, key, c_raw, _CONNECTION_KEYS)
+        c_raw = check_keys(source, key, c_raw, _CONNECTION_KEYS)
         ends = []
         for end in ("from", "to"):
             ref = c_raw.get(end)
@@ -685,17 +673,17 @@ def scenario_from_dict(
     """Validate a scenario given as a dict (same schema as the TOML file): one parser per
     table, in the order of their dependencies."""
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    _check_keys(source, "", raw, _TOP_KEYS)
+    check_keys(source, "", raw, _TOP_KEYS)
     name, meta = _parse_meta(source, raw, default_name)
     sim = _simulation_settings(
-        source, base_dir, _check_keys(source, "simulation", raw.get("simulation", {}),
+        source, base_dir, check_keys(source, "simulation", raw.get("simulation", {}),
                                       _SIMULATION_KEYS), overrides or {})
     wind_speed, shear = _parse_wind(source, raw)
     template = _parse_template(source, raw)
     turbines_raw = _turbine_tables(source, raw)
     flow_raw = raw.get("flow")
     if flow_raw is not None:
-        flow_raw = _check_keys(source, "flow", flow_raw, _FLOW_KEYS)
+        flow_raw = check_keys(source, "flow", flow_raw, _FLOW_KEYS)
 
     ctx = _Context(source, base_dir, sim, wind_speed, shear, template, flow_raw is not None)
     turbines: list[TurbineSpec] = []
