@@ -14,6 +14,7 @@ import pytest
 
 from helix_cosim import cli
 from helix_cosim.study.cases import RunSpec, StudySettings
+from helix_cosim.study.cluster import open_client, quiet_cluster_options
 from helix_cosim.study.records import RUNS_SUBDIR, read_records
 from helix_cosim.study.runner import CASE_FILE, run_study
 from helix_cosim.study.sweep import SweepGrid, sweep_runs
@@ -38,7 +39,7 @@ def swept(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
     root = tmp_path_factory.mktemp("sweep")
     messages: list[str] = []
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+                      **quiet_cluster_options()) as cluster, Client(cluster) as client:  # fmt: skip
         worker_pids = set(client.run(os.getpid).values())
         outcomes = run_study([*sweep_runs(SETTINGS, GRID), _failing_run()], root, fmu_dir,
                              scheduler=cluster.scheduler_address, freeze_code=False,
@@ -105,3 +106,17 @@ def test_a_scheduler_that_does_not_answer_is_one_error(
                   log=lambda m: None)  # fmt: skip
     with pytest.raises(ValueError, match="expected tcp://HOST:PORT"):
         run_study(runs, tmp_path, fmu_dir, scheduler="127.0.0.1:9")
+
+
+def test_the_local_cluster_takes_no_fixed_port(recwarn: pytest.WarningsRecorder) -> None:
+    """The study's LocalCluster has no dashboard and its scheduler's HTTP server (distributed
+    starts one without a dashboard too) listens on a free localhost port, never on 8787:
+    another cluster holding 8787 costs no warning, retry or hang."""
+    from distributed.node import get_tcp_server_addresses
+
+    with open_client(None, 1, log=lambda _m: None) as client:
+        scheduler = client.cluster.scheduler
+        addresses = get_tcp_server_addresses(scheduler.http_server)
+        assert client.submit(sum, [40, 2]).result() == 42
+    assert addresses and all(host == "127.0.0.1" and port != 8787 for host, port in addresses)
+    assert not [w for w in recwarn if "8787" in str(w.message)]

@@ -22,6 +22,16 @@ SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:]+\]|[A-Za-z0-9._-]+
 CONNECT_TIMEOUT_S = 30.0
 
 
+def quiet_cluster_options() -> dict[str, Any]:
+    """``LocalCluster`` keywords that take no fixed port: no dashboard
+    (``dashboard_address=None``), and the scheduler's HTTP server, which distributed starts
+    even without a dashboard (its health and metrics routes) and would put on port 8787 (a
+    busy 8787, e.g. another study's cluster, means warnings and retries; once a hung test),
+    on a free port of localhost. Every LocalCluster of the package and its tests takes
+    these."""
+    return {"dashboard_address": None, "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"}}
+
+
 def scheduler_address_problem(address: str) -> str | None:
     """What is wrong with a ``--scheduler`` address (None: nothing): it must be
     ``tcp://host:port`` or ``tls://host:port`` with a port in 1..65535."""
@@ -67,10 +77,11 @@ def open_client(
         return
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    # one thread per worker process: one run at a time; no dashboard (no port to collide);
-    # no memory limit: a run's memory is its own process's, which the worker does not see
+    # one thread per worker process: one run at a time; no dashboard and no fixed HTTP port
+    # (no port to collide); no memory limit: a run's memory is its own process's, which the
+    # worker does not see
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, memory_limit=0)  # fmt: skip
+                           memory_limit=0, **quiet_cluster_options())  # fmt: skip
     try:
         client = Client(cluster)
         try:
