@@ -208,3 +208,14 @@ def test_a_restart_file_that_cannot_be_written_fails_the_run(fmu_dir: Path,
     assert info["simulated_time_s"] == pytest.approx(1.0)
     assert open_timeseries(tmp_path / "run").attrs["status"] == "failed"
     assert not (tmp_path / "run" / "summary.json").exists()
+
+
+@pytest.mark.parametrize(("key", "what"), [("T1_x", "layout"), ("T12_y", "layout"),
+                                           ("hub_height", "layout"), ("nx", "grid"),
+                                           ("seed", "seed"), ("T1_rotor_wind_speed",
+                                                              "flow parameter")])
+def test_a_differing_flow_parameter_is_named_by_what_it_is(key: str, what: str) -> None:
+    """The flow FMU's hub positions (``T<n>_x``, ``T<n>_y``) are the layout."""
+    from helix_cosim.cosim.restart import _what
+
+    assert _what("flow", key) == what

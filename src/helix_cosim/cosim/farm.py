@@ -227,7 +227,7 @@ def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
 def _check_flow_config(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
     """Build the flow model's configuration as the flow FMU will at t = 0 (grid, time step,
     fringe, rotors in the domain, kernel resolution) so that ``validate`` refuses what the
-    run would; only for our flow FMUs (they have ``les_dt`` and ``t<i>_x``)."""
+    run would; only for our flow FMUs (they have ``les_dt`` and ``T<n>_x``)."""
     for flow in (u for u in scenario.units if u.role == "flow"):
         info = infos[flow.name]
         if "les_dt" not in info.variables:

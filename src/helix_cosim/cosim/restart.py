@@ -39,7 +39,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from helix_cosim import __version__
+from helix_cosim import __version__, contracts
 from helix_cosim.cosim.errors import ScenarioError, SimulationError
 from helix_cosim.cosim.farm import FarmSystem, WiredUnit
 from helix_cosim.cosim.master import Master
@@ -194,7 +194,8 @@ def _what(role: str, key: str) -> str:
             return "seed"
         if key in _GRID_KEYS:
             return "grid"
-        if key in _LAYOUT_KEYS or (key.startswith("t") and key.endswith(("_x", "_y"))):
+        turbine = contracts.split_flow_signal(key)  # a hub position T<n>_x, T<n>_y
+        if key in _LAYOUT_KEYS or (turbine is not None and turbine[1] in ("x", "y")):
             return "layout"
         return "flow parameter"
     return f"{role} parameter"
@@ -208,7 +209,9 @@ def _identity_difference(saved: dict[str, Any], now: dict[str, Any]) -> tuple[st
             return what, f"{key} is {saved.get(key)!r} in the restart file, {now.get(key)!r} here"
     for group in ("parameters", "constants"):
         a, b = saved.get(group, {}), now.get(group, {})
-        for key in sorted(set(a) | set(b)):
+        # case-blind order: the hub positions (T1_x) after the grid (nx, dx), as before the
+        # flow FMU's turbines were renamed from t0_x: a new grid is named as the grid
+        for key in sorted(set(a) | set(b), key=str.lower):
             if a.get(key) != b.get(key):
                 what = _what(now["role"], key) if group == "parameters" else "constant input"
                 return what, (f"{group[:-1]} {key} is {a.get(key, '(unset)')!r} in the restart "

@@ -1,7 +1,7 @@
 """The actuator-point interface as FMI variables (docs/interfaces.md, "Coupled mode").
 
 Shared by the turbine FMU (velocities in, forces out) and the flow FMU (the reverse, one set
-per turbine with a ``t<i>_`` prefix), so both sides declare the same names and units. The names,
+per turbine with a ``T<n>_`` prefix), so both sides declare the same names and units. The names,
 the prefix and the grid (16 x 32 points, fixed when an FMU is built because it sets the number
 of variables) are contracts (:mod:`helix_cosim.contracts`); a test keeps the turbine model's
 default grid equal to them. The velocities of one rotor (u, v, w, each in point order) are one
