@@ -428,8 +428,8 @@ def current_signal_name(name: str) -> str:
     """Today's name of a flow signal, parameter, series key or plane name written by an older
     build; today's names come back unchanged.
 
-    The committed study and convergence records, the test references and results folders
-    of earlier runs keep the names of their time: the flow FMU named its turbines 0-based
+    The committed study records, the exchange test reference and results folders of
+    earlier runs keep the names of their time: the flow FMU named its turbines 0-based
     (``t0_x``, ``flow.t1_point_w_300``, now ``T1_x``, ``flow.T2_point_w_300``) and its wake
     probes without their turbine (``flow.probe_3D_u3``, the snapshot plane
     ``cross_probe_3D_u``; always behind the first turbine: now ``flow.T1_probe_3D_u3``,

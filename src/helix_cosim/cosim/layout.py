@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from helix_cosim import contracts
 from helix_cosim.cosim.errors import ScenarioError, check_keys
 from helix_cosim.turbine.data import turbine_scalar
 
@@ -85,7 +86,7 @@ def layout_turbines(source: str, raw: Any) -> list[dict[str, Any]]:
         shift = p["stagger"] if i % 2 == 1 else 0.0
         for j in range(columns):
             entry: dict[str, Any] = {
-                "name": f"T{len(turbines) + 1}",
+                "name": contracts.turbine_label(len(turbines)),
                 "position": [x, y0 + (shift + j * p["lateral_spacing"]) * d, p["hub_height"]],
                 "strategy": raw.get("strategy", "greedy") if i == 0 else "greedy",
             }

@@ -563,7 +563,7 @@ def _parse_turbine(ctx: _Context, i: int, t_raw: Any,
     source, base_dir, sim, tables = ctx.source, ctx.base_dir, ctx.sim, ctx.template.tables
     key = f"turbines[{i}]"
     t_raw = check_keys(source, key, t_raw, _TURBINE_KEYS)
-    tname = str(t_raw.get("name", f"T{i + 1}"))
+    tname = str(t_raw.get("name", contracts.turbine_label(i)))
     if not tname.isidentifier():
         raise ScenarioError(source, f"{key}.name", f"must be an identifier, got {tname!r}")
     if any(t.name == tname for t in earlier):
