@@ -21,7 +21,10 @@ One deliberate change since the reference: the turbines' generator power at t = 
 first sample), see the test. The reference was then written again (same command, from the
 working tree) when the coupled rotor's tip/root-loss form changed (turbine/coupled.py, a
 model change: T1's thrust at 4 s +6.6 %); until that change the series had stayed
-bit-identical to 6c2ed58's through the FMI batching and every later commit.
+bit-identical to 6c2ed58's through the FMI batching and every later commit. The reference
+keeps the flow names of its time (``flow.t0_...``, ``flow.probe_3D_u``, since renamed
+``flow.T1_...``, ``flow.T1_probe_3D_u``): the test reads them through
+``contracts.current_signal_name``, as every reader of old records does.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helix_cosim import contracts
 from helix_cosim.cosim.recorder import open_timeseries
 from helix_cosim.cosim.runner import run_scenario
 from helix_cosim.cosim.scenario import scenario_from_dict
@@ -43,7 +47,7 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "exchange_reference.npz"
 ALGORITHMS = ("gauss-seidel", "jacobi")
 COARSE = {"nx": 64, "ny": 32, "nz": 24, "dx": 40.0, "dy": 40.0, "dz": 40.0}
 #: point outputs of the flow recorded besides the scalars (eagerly read every flow step)
-RECORDED_POINTS = ["t0_point_u_5", "t1_point_w_300"]
+RECORDED_POINTS = ["T1_point_u_5", "T2_point_w_300"]
 #: the DTU 10 MW generator efficiency (turbine data)
 GENERATOR_EFFICIENCY = load_turbine("dtu10mw").generator_efficiency
 
@@ -81,7 +85,8 @@ def test_coupled_series_bit_identical_to_reference(fmu_dir: Path) -> None:
     ref = np.load(REFERENCE)
     for algorithm in ALGORITHMS:
         got = run_series(fmu_dir, algorithm)
-        want = {k.split("/", 1)[1]: ref[k] for k in ref.files if k.startswith(algorithm + "/")}
+        want = {contracts.current_signal_name(k.split("/", 1)[1]): ref[k]
+                for k in ref.files if k.startswith(algorithm + "/")}
         assert sorted(got) == sorted(want), algorithm
         assert len(got["time"]) == 21
         for name, values in want.items():

@@ -93,7 +93,7 @@ def test_the_case_controller_takes_over_at_the_fork_with_the_absolute_helix_phas
     assert info["restart_from"]["fresh_units"] == ["T1_controller"]
     t = ccw["time"]
     before, after = t <= FORK + 1e-9, t > FORK + 1e-9
-    for name in ("T1_turbine.generator_power", "flow.t0_rotor_wind_speed",
+    for name in ("T1_turbine.generator_power", "flow.T1_rotor_wind_speed",
                  "T1_controller.pitch_tilt"):
         assert ccw[name][before].tobytes() == greedy[name][before].tobytes(), name
     assert np.all(greedy["T1_controller.pitch_tilt"] == 0.0)
@@ -208,3 +208,14 @@ def test_a_restart_file_that_cannot_be_written_fails_the_run(fmu_dir: Path,
     assert info["simulated_time_s"] == pytest.approx(1.0)
     assert open_timeseries(tmp_path / "run").attrs["status"] == "failed"
     assert not (tmp_path / "run" / "summary.json").exists()
+
+
+@pytest.mark.parametrize(("key", "what"), [("T1_x", "layout"), ("T12_y", "layout"),
+                                           ("hub_height", "layout"), ("nx", "grid"),
+                                           ("seed", "seed"), ("T1_rotor_wind_speed",
+                                                              "flow parameter")])
+def test_a_differing_flow_parameter_is_named_by_what_it_is(key: str, what: str) -> None:
+    """The flow FMU's hub positions (``T<n>_x``, ``T<n>_y``) are the layout."""
+    from helix_cosim.cosim.restart import _what
+
+    assert _what("flow", key) == what

@@ -74,7 +74,8 @@ def controller_unit(turbine: str) -> str:
 
 
 def flow_prefix(index: int) -> str:
-    """Prefix of the flow FMU's variables of the turbine at position ``index`` (0-based)."""
+    """Prefix of the flow FMU's variables of the turbine at position ``index`` (0-based):
+    ``T<index + 1>_``."""
     return contracts.flow_prefix(index)
 
 
@@ -84,7 +85,7 @@ def flow_position_parameter(index: int, axis: str) -> str:
 
 
 def is_field_signal(var: str) -> bool:
-    """Actuator-point vectors (``point_*``, ``t<i>_point_*``): exchanged every step but not
+    """Actuator-point vectors (``point_*``, ``T<n>_point_*``): exchanged every step but not
     recorded as time series (the flow unit writes fields to its own files)."""
     return contracts.is_point_signal(var)
 # ============================================================================================
@@ -226,7 +227,7 @@ def _check_rotor_spacing(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
 def _check_flow_config(scenario: Scenario, infos: dict[str, FmuInfo]) -> None:
     """Build the flow model's configuration as the flow FMU will at t = 0 (grid, time step,
     fringe, rotors in the domain, kernel resolution) so that ``validate`` refuses what the
-    run would; only for our flow FMUs (they have ``les_dt`` and ``t<i>_x``)."""
+    run would; only for our flow FMUs (they have ``les_dt`` and ``T<n>_x``)."""
     for flow in (u for u in scenario.units if u.role == "flow"):
         info = infos[flow.name]
         if "les_dt" not in info.variables:
