@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +14,14 @@ from helix_cosim.study.compact import FORMAT_VERSION, CompactRun, read_all, read
 from helix_cosim.study.convergence import (
     LADDER_COLUMNS,
     LEVELS,
+    MEASURED_BLOCKAGE_SLOPE,
     grid_scale_index,
     ladder_rows,
     ladder_runs,
+    level_blockage,
     level_grid,
     richardson,
+    unconfined_comparison,
     verdict,
     write_ladder_csv,
 )
@@ -188,3 +192,17 @@ def test_remaining_change_bounds_monotone_and_alternating_series() -> None:
     assert remaining_change([0.0, 8.0, 6.0]) == pytest.approx(2.0 * 0.25 / 0.75)
     assert remaining_change([0.0, 8.0, 17.0]) == float("inf")
     assert remaining_change([0.0, 8.0]) is None
+
+
+def test_unconfined_comparison_takes_off_the_measured_blockage() -> None:
+    """A rotor that produces exactly the measured blockage excess over BEM is BEM's unbounded
+    rotor; the level's blockage is the rotor disk over the domain's cross-section."""
+    b = level_blockage("wake12.5")
+    assert b == pytest.approx(math.pi * 89.15**2 / (1200.0 * 800.0), rel=1e-3)
+    excess = {k: 1.0 + v * 100.0 * b / 100.0 for k, v in MEASURED_BLOCKAGE_SLOPE.items()}
+    out = unconfined_comparison("wake12.5", 5.3e6 * excess["power"], 9.9e5 * excess["thrust"],
+                                5.3e6, 9.9e5)  # fmt: skip
+    assert out["power_vs_bem_unconfined_pct"] == pytest.approx(0.0, abs=1e-9)
+    assert out["thrust_vs_bem_unconfined_pct"] == pytest.approx(0.0, abs=1e-9)
+    assert unconfined_comparison("wake12.5", 5.3e6, 9.9e5, 5.3e6, 9.9e5)[
+        "power_vs_bem_unconfined_pct"] < -0.5  # the blockage excess is ~0.9 %

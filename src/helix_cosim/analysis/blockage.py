@@ -1,5 +1,10 @@
 """Blockage of a rotor in a bounded domain: the unconfined stream with the same rotor state.
 
+The textbook model, kept as the reference a measurement is compared with: in our LES the
+greedy rotor's blockage effect is a third to a quarter of what this model predicts
+(tools/blockage_check.py, docs/flow.md "Blockage"), so the convergence ladder corrects with
+the measured effect instead (study/convergence.py ``MEASURED_BLOCKAGE_SLOPE``).
+
 The LES domain is a channel: free-slip lid and ground, periodic sides (a row of image rotors
 one domain width apart). A rotor that blocks the fraction B = A / (L_y L_z) of the cross-section
 pushes more flow through its disk than in an unbounded stream at the same upstream speed U,

@@ -200,7 +200,7 @@ LADDER_COLUMNS = (
     "power_T1_pct", "energy_3D_pct", "energy_5D_pct", "energy_7D_pct", "energy_5D_pct_se",
     "wall_s", "cells", "power_T1_pct_se", "thrust_T1_kN", "energy_5D_W_m2",
     "power_vs_bem_pct", "thrust_vs_bem_pct", "near_wake_grid_scale", "blockage",
-    "unconfined_speed_ratio", "power_vs_bem_unconfined_pct", "thrust_vs_bem_unconfined_pct",
+    "power_vs_bem_unconfined_pct", "thrust_vs_bem_unconfined_pct",
 )  # fmt: skip
 
 
@@ -239,26 +239,35 @@ def _bem_reference(wind_speed: float = WIND_SPEED) -> tuple[float, float]:
 
 
 def level_blockage(level: str) -> float:
-    """Rotor area / domain cross-section of a level [-] (the channel of analysis/blockage.py:
-    lid, ground and periodic sides)."""
+    """Rotor area / domain cross-section of a level [-] (lid, ground and periodic sides)."""
     g = level_grid(level)
     return math.pi * _TIP_RADIUS**2 / (g.ly * g.lz)
 
 
-def unconfined_comparison(level: str, aero_power: float, thrust: float) -> dict[str, float]:
-    """A Case I greedy run's loads against BEM in the unbounded stream with the same rotor
-    state: the channel disk of the level's blockage at the run's C_T (on the inflow speed)
-    gives U' (analysis/blockage.py), BEM runs at U'. Keys: ``blockage``,
-    ``unconfined_speed_ratio`` (U'/U) and the two ``*_vs_bem_unconfined_pct``."""
-    from helix_cosim.analysis.blockage import unconfined_speed_ratio
+#: the greedy rotor's aero power and thrust in uniform 9 m/s rise by these [% per % of
+#: blockage] with the blockage B of the domain, measured on the `default` level (20 m, eps
+#: 40 m) in 1200 x 800, 1800 x 1200 and 2400 x 1600 m cross-sections (B = 2.60, 1.16, 0.65 %;
+#: `python tools/blockage_check.py`, docs/flow.md "Blockage"): linear fits, whose value at
+#: B = 0 is the unbounded rotor. A third of what the 1-D channel disk predicts, so that
+#: model (analysis/blockage.py) is not used for the correction.
+MEASURED_BLOCKAGE_SLOPE = {"power": 0.337, "thrust": 0.224}
 
-    b = level_blockage(level)
-    ct = thrust / (0.5 * AIR_DENSITY * math.pi * _TIP_RADIUS**2 * WIND_SPEED**2)
-    ratio = unconfined_speed_ratio(ct, b)
-    power, thrust_ref = _bem_reference(WIND_SPEED * ratio)
-    return {"blockage": b, "unconfined_speed_ratio": ratio,
-            "power_vs_bem_unconfined_pct": 100.0 * (aero_power / power - 1.0),
-            "thrust_vs_bem_unconfined_pct": 100.0 * (thrust / thrust_ref - 1.0)}  # fmt: skip
+
+def unconfined_comparison(level: str, aero_power: float, thrust: float,
+                          bem_power: float, bem_thrust: float) -> dict[str, float]:  # fmt: skip
+    """A Case I greedy run's loads [W, N] against BEM's [W, N] once the measured blockage
+    effect (MEASURED_BLOCKAGE_SLOPE x the level's B) is taken off: the unbounded rotor's
+    difference [%]. Keys ``blockage`` [-] and the two ``*_vs_bem_unconfined_pct``."""
+    b = 100.0 * level_blockage(level)
+
+    def unbounded(value: float, key: str) -> float:
+        return value / (1.0 + MEASURED_BLOCKAGE_SLOPE[key] * b / 100.0)
+
+    return {"blockage": b / 100.0,
+            "power_vs_bem_unconfined_pct": 100.0 * (unbounded(aero_power, "power") / bem_power
+                                                    - 1.0),
+            "thrust_vs_bem_unconfined_pct": 100.0 * (unbounded(thrust, "thrust") / bem_thrust
+                                                     - 1.0)}  # fmt: skip
 
 
 def _relative(case: list[CompactRun], base: list[CompactRun], key: str, block: int,
@@ -333,7 +342,8 @@ def _ladder_row(recs: list[CompactRun], level: str, flow: str, case: str, label:
         aero = float(np.mean([r.series("aero_power_T1").mean() for r in runs]))
         row["power_vs_bem_pct"] = 100.0 * (aero / bem_power - 1.0)
         row["thrust_vs_bem_pct"] = 100.0 * (row["thrust_T1_kN"] * 1e3 / bem_thrust - 1.0)
-        row.update(unconfined_comparison(level, aero, row["thrust_T1_kN"] * 1e3))
+        row.update(unconfined_comparison(level, aero, row["thrust_T1_kN"] * 1e3, bem_power,
+                                         bem_thrust))  # fmt: skip
     return row
 
 
@@ -638,27 +648,32 @@ def _bem_lines(rows: list[dict[str, Any]]) -> list[str]:
     if not bem:
         return []
     lines = ["## Rotor loads against standalone BEM (Case I, greedy, uniform 9 m/s)", "",
-             "| level | blockage [%] | U'/U | aero power vs BEM at U [%] | thrust vs BEM at U "
-             "[%] | aero power vs BEM at U' [%] | thrust vs BEM at U' [%] |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
-    lines += [f"| {r['level']} | {100 * r['blockage']:.2f} | {r['unconfined_speed_ratio']:.4f} "
-              f"| {r['power_vs_bem_pct']:+.1f} | {r['thrust_vs_bem_pct']:+.1f} "
-              f"| {r['power_vs_bem_unconfined_pct']:+.1f} "
+             "| level | blockage [%] | aero power vs BEM [%] | thrust vs BEM [%] | aero power, "
+             "unbounded [%] | thrust, unbounded [%] |", "|---|---|---|---|---|---|"]  # fmt: skip
+    lines += [f"| {r['level']} | {100 * r['blockage']:.2f} | {r['power_vs_bem_pct']:+.1f} "
+              f"| {r['thrust_vs_bem_pct']:+.1f} | {r['power_vs_bem_unconfined_pct']:+.1f} "
               f"| {r['thrust_vs_bem_unconfined_pct']:+.1f} |" for r in bem]  # fmt: skip
-    worst = max(max(abs(r["power_vs_bem_unconfined_pct"]), abs(r["thrust_vs_bem_unconfined_pct"]))
-                for r in bem)  # fmt: skip
-    verdict = ("within" if worst < BEM_TOLERANCE_PCT else "outside")
+    worst_power = max(abs(r["power_vs_bem_unconfined_pct"]) for r in bem)
+    worst_thrust = max(abs(r["thrust_vs_bem_unconfined_pct"]) for r in bem)
+
+    def verdict(worst: float) -> str:
+        return "within" if worst < BEM_TOLERANCE_PCT else "outside"
+
+    slope = MEASURED_BLOCKAGE_SLOPE
     lines += ["", "BEM is the steady blade-element momentum solution of the same rotor (turbine/"
-              "steady.py) in an unbounded stream. The LES rotor runs in a channel (lid, ground, "
-              "periodic sides) and blocks the fraction in the table of its cross-section, so "
-              "more flow goes through it than at the same upstream speed U in the open: U' is "
-              "the unbounded stream with the same thrust and disk speed, from the actuator "
-              "disk in a channel at the run's own C_T (Garrett & Cummins 2007; Glauert's "
-              "principle; analysis/blockage.py, tests/test_blockage.py), and the last two "
-              "columns compare with BEM at U'. The rotor's force model reproduces BEM on an "
-              "ideal momentum disk to +0.5 % power and +0.6 % thrust (16 annuli, "
-              "tests/test_les_calibration.py). Largest unconfined difference "
-              f"{worst:.1f} %: {verdict} the {BEM_TOLERANCE_PCT:g} % criterion.", ""]  # fmt: skip
+              "steady.py) in an unbounded stream; its force model reproduces BEM on an ideal "
+              "momentum disk to +0.5 % power and +0.6 % thrust (16 annuli, "
+              "tests/test_les_calibration.py). The LES domain is a channel (lid, ground, "
+              "periodic sides) that the rotor blocks by the fraction in the table; the "
+              f"blockage effect measured on the default level ({slope['power']:g} % of power "
+              f"and {slope['thrust']:g} % of thrust per % of blockage, tools/blockage_check.py, "
+              "docs/flow.md \"Blockage\") is taken off in the last two columns, assuming it is "
+              f"the same on every level. Largest unbounded difference: power {worst_power:.1f} "
+              f"% ({verdict(worst_power)} the {BEM_TOLERANCE_PCT:g} % criterion), thrust "
+              f"{worst_thrust:.1f} % ({verdict(worst_thrust)}). What is left is on the flow "
+              "side: the filtered-disk correction leaves the rotor about 1 % too little "
+              "induction (docs/flow.md, calibration table), three times that in power.",
+              ""]  # fmt: skip
     return lines
 
 
