@@ -169,3 +169,28 @@ def test_model_coupled_mode(props):
     assert m.time == 0.5 and np.all(np.isfinite(m.point_forces()[0]))
     with pytest.raises(ValueError, match="u must have 512 values"):
         m.set_point_velocities(np.zeros(10), np.zeros(512), np.zeros(512))
+
+
+@pytest.mark.parametrize("u_disk, omega, pitch", [(6.75, 0.74, 0.0), (9.0, 0.74, 0.0),
+                                                  (5.5, 0.8, -0.07), (3.0, 1.0, -0.07),
+                                                  (6.0, 0.6, 0.07)])
+def test_momentum_tip_loss_settles_with_held_velocities(props, grid, u_disk, omega, pitch):
+    """In the co-simulation the blade velocity uses the previous aero sub-step's load: with
+    the flow's velocities held, that iteration must settle (it ran away before the windmill
+    branch was capped: the 4 deg DIC at -4 deg pitch in turbulence, ladder 2026-12-23), also
+    for a heavily loaded rotor (negative pitch, low velocity, overspeed)."""
+    rotor = CoupledRotor(props, grid)
+    shape = (N_R, N_AZ)
+    u = np.full(shape, u_disk)
+    q = np.zeros(shape)
+    thrust = []
+    for _ in range(10):
+        ld = rotor.loads(u, np.zeros(shape), np.zeros(shape), omega, np.full(N_AZ, pitch),
+                         props.air_density, annulus_load=q)  # fmt: skip
+        q = rotor.annulus_load(ld)
+        thrust.append(ld.thrust)
+    steps = np.abs(np.diff(thrust))
+    assert steps[-1] <= 1e-6 * thrust[-1]
+    assert np.all(steps[2:] <= 0.5 * steps[1:-1] + 1e-9 * thrust[-1])  # contracts
+    vx = rotor._blade_velocity(u, q, omega * grid.radius[:, None] + 0 * u, props.air_density)
+    assert np.all(vx <= 1.11 * u_disk) and np.all(vx >= 0.3 * u_disk)

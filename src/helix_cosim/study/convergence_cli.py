@@ -64,7 +64,10 @@ def write_outputs(records: Path, docs: Path) -> Path:
     out = docs / "convergence"
     write_ladder_csv(rows, out / "ladder.csv")
     figure = ladder_figure(rows, out / "ladder.png") if rows else None
-    return write_report(rows, docs, figure)
+    expected = [r.key for r in ladder_runs()]
+    done = done_keys(records)
+    return write_report(rows, docs, figure, [k for k in expected if k not in done],
+                        len(expected))  # fmt: skip
 
 
 def cmd_convergence(args: argparse.Namespace) -> int:

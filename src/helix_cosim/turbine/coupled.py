@@ -77,7 +77,9 @@ def blade_axial_velocity(
     coefficient C = 2 q / (rho U^2) = 4 ab (1 - ab), ab = 1 - u / U. BEM carries the same
     load with the blade-local induction a of C = 4 a F (1 - a) (a <= 0.4) or, above, Buhl's
     C = 8/9 + (4 F - 40/9) a + (50/9 - 4 F) a^2 (continuous at a = 0.4; M.L. Buhl,
-    NREL/TP-500-36834, 2005); the blade sees U (1 - a). Where there is no windmill load
+    NREL/TP-500-36834, 2005); the blade sees U (1 - a). Annulus loads beyond momentum
+    theory's windmill branch (q > 2 rho u^2, ab > 1/2) are taken at ab = 1/2 (C = 1), so the
+    blade velocity stays between 0.35 u and 1.11 u there. Where there is no windmill load
     (q <= 0) or no through-flow (u <= 0) the blade sees u.
     """
     u = np.asarray(u, dtype=float)
@@ -85,7 +87,10 @@ def blade_axial_velocity(
     f = np.asarray(loss, dtype=float)
     active = (q > 0.0) & (u > 0.0)
     with np.errstate(all="ignore"):
-        free = u + q / (2.0 * air_density * u)
+        # momentum theory's windmill branch holds up to ab = 1/2 (q = 2 rho u^2); past it the
+        # inversion would run to the other root (ab > 1/2, C falling, U and the blade
+        # velocity growing without bound with the load), so U stays at most 2 u there
+        free = np.minimum(u + q / (2.0 * air_density * u), 2.0 * u)
         ab = 1.0 - u / free
         c = 4.0 * ab * (1.0 - ab)
         a_momentum = 0.5 * (1.0 - np.sqrt(np.maximum(1.0 - c / f, 0.0)))
@@ -258,15 +263,16 @@ class CoupledRotor:
             loss = _prandtl_loss(r, np.arctan2(x, vy), nb, root, tip)
             return blade_axial_velocity(u, q, loss, air_density)
 
-        x0 = mapped(u)
-        x1 = mapped(x0)
-        res0 = x1 - x0
-        for _ in range(BLADE_VELOCITY_ITERATIONS):
-            res1 = mapped(x1) - x1
-            slope = res1 - res0
-            step = np.where(slope != 0.0, res1 * (x1 - x0) / slope, 0.0)
-            x0, res0 = x1, res1
-            x1 = x1 - step
+        with np.errstate(all="ignore"):  # converged points: 0/0, masked by the where
+            x0 = mapped(u)
+            x1 = mapped(x0)
+            res0 = x1 - x0
+            for _ in range(BLADE_VELOCITY_ITERATIONS):
+                res1 = mapped(x1) - x1
+                slope = res1 - res0
+                step = np.where(slope != 0.0, res1 * (x1 - x0) / slope, 0.0)
+                x0, res0 = x1, res1
+                x1 = x1 - step
         return x1
 
     def annulus_load(self, loads: PointLoads) -> np.ndarray:
