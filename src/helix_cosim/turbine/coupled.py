@@ -27,12 +27,12 @@ axial velocity that BEM's Prandtl-weighted momentum balance assigns to the load 
 carries (:func:`blade_axial_velocity`; the same 4 a F (1 - a) and Buhl branch as
 ``turbine/bem.py``, Ning 2014), with F = F_tip F_root from the blade's own inflow angle; the
 forces carry no further factor. On an ideal momentum disk this reproduces BEM (to the
-discretisation of the actuator grid's annuli: +1.1 % power, +1.0 % thrust at 16 annuli,
-+0.3 % at 32, tests/test_les_calibration.py). The tangential velocity is used as sampled
-(mapping it as well changes the ideal-disk power by 0.04 % and would scale the inflow's own
-cross-flow near the tip). ``tip_loss="force"`` is the older actuator-disk practice (sampled
-u, forces times F; -3.7 % thrust against BEM on an ideal disk), kept for the comparison in
-``tools/tip_loss_forms.py``; ``"none"`` drops the loss.
+discretisation of the actuator grid's annuli: +0.45 % power, +0.61 % thrust at 16 annuli, +0.22
+% and +0.25 % at 32, tests/test_les_calibration.py, tools/tip_loss_forms.py). The tangential
+velocity is used as sampled (mapping it as well changes the ideal-disk power by 0.04 % and
+would scale the inflow's own cross-flow near the tip). ``tip_loss="force"`` is the older
+actuator-disk practice (sampled u, forces times F; -3.7 % thrust against BEM on an ideal disk),
+kept for the comparison in ``tools/tip_loss_forms.py``; ``"none"`` drops the loss.
 
 The pitch a point sees is theta(psi) = theta_0 + theta_c cos psi + theta_s sin psi, from the
 forward MBC (Coleman) transform of the blade pitches.
