@@ -20,11 +20,12 @@ are recorded too, so a point block also travels through the recorded (read every
 One deliberate change since the reference: the turbines' generator power at t = 0 (the
 first sample), see the test. The reference was then written again (same command, from the
 working tree) when the coupled rotor's tip/root-loss form changed (turbine/coupled.py, a
-model change: T1's thrust at 4 s +6.6 %); until that change the series had stayed
-bit-identical to 6c2ed58's through the FMI batching and every later commit. The reference
-keeps the flow names of its time (``flow.t0_...``, ``flow.probe_3D_u``, since renamed
-``flow.T1_...``, ``flow.T1_probe_3D_u``): the test reads them through
-``contracts.current_signal_name``, as every reader of old records does.
+model change: T1's thrust at 4 s +6.6 %), and once more when that form's momentum
+inversion was capped at its windmill branch (up to 2e-4 of a signal); until the first change
+the series had stayed bit-identical to 6c2ed58's through the FMI batching and every later
+commit. The reference has the current flow names (``flow.T1_...``); the test reads any older
+file's names (``flow.t0_...``, ``flow.probe_3D_u``) through ``contracts.current_signal_name``,
+as every reader of old records does.
 """
 
 from __future__ import annotations
