@@ -228,13 +228,13 @@ def grid_scale_index(record: CompactRun) -> float:
     return float(np.sqrt(0.5 * (np.mean(dy**2) + np.mean(dz**2)))) / deficit
 
 
-def _bem_reference(wind_speed: float = WIND_SPEED) -> tuple[float, float]:
-    """Greedy steady BEM aero power [W] and thrust [N] at wind_speed [m/s]."""
+def _bem_reference() -> tuple[float, float]:
+    """Greedy steady BEM aero power [W] and thrust [N] at the ladder's wind speed."""
     from helix_cosim.turbine.bem import BEMRotor
     from helix_cosim.turbine.properties import load_turbine
     from helix_cosim.turbine.steady import steady_operating_point
 
-    op = steady_operating_point(BEMRotor(load_turbine()), wind_speed)
+    op = steady_operating_point(BEMRotor(load_turbine()), WIND_SPEED)
     return op.aero_power, op.thrust
 
 

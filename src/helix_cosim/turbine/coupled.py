@@ -231,12 +231,11 @@ class CoupledRotor:
         if tip_loss != "none":
             nb, root, tip = self.props.n_blades, self.props.root_radius, self.props.tip_radius
             with np.errstate(all="ignore"):
-                loss = _prandtl_loss(r, phi, nb, root, tip)
                 if tip_loss == "momentum" and annulus_load is not None:
                     q = np.broadcast_to(np.asarray(annulus_load, dtype=float), shape)
                     vx = self._blade_velocity(u_disk, q, vy, air_density)
                     phi = np.arctan2(vx, vy)
-                    loss = _prandtl_loss(r, phi, nb, root, tip)
+                loss = _prandtl_loss(r, phi, nb, root, tip)
         force_loss = loss if tip_loss == "force" else np.ones_like(phi)
         pitch = np.ascontiguousarray(np.broadcast_to(np.asarray(point_pitch, dtype=float),
                                                      (g.n_azimuthal,)))
