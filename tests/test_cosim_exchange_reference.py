@@ -21,7 +21,9 @@ One deliberate change since the reference: the turbines' generator power at t = 
 first sample), see the test. The reference was then written again (same command, from the
 working tree) when the coupled rotor's tip/root-loss form changed (turbine/coupled.py, a
 model change: T1's thrust at 4 s +6.6 %), and once more when that form's momentum
-inversion was capped at its windmill branch (up to 2e-4 of a signal); until the first change
+inversion was capped at its windmill branch (up to 2e-4 of a signal), and when its blade
+velocity moved into a compiled kernel (round-off: 121 of the 150 series unchanged, the others
+within 7e-7 of their largest value, the most T2's filtered yaw moment); until the first change
 the series had stayed bit-identical to 6c2ed58's through the FMI batching and every later
 commit. The reference has the current flow names (``flow.T1_...``); the test reads any older
 file's names (``flow.t0_...``, ``flow.probe_3D_u``) through ``contracts.current_signal_name``,

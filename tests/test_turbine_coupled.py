@@ -194,3 +194,27 @@ def test_momentum_tip_loss_settles_with_held_velocities(props, grid, u_disk, ome
     assert np.all(steps[2:] <= 0.5 * steps[1:-1] + 1e-9 * thrust[-1])  # contracts
     vx = rotor._blade_velocity(u, q, omega * grid.radius[:, None] + 0 * u, props.air_density)
     assert np.all(vx <= 1.11 * u_disk) and np.all(vx >= 0.3 * u_disk)
+
+
+def test_blade_velocity_kernel_matches_numpy_iteration(props, grid):
+    """The compiled secant (_blade_velocity_kernel) is the numpy iteration of the model's
+    definition to round-off, over the whole range it meets: light and heavy loads (momentum,
+    Buhl and the capped windmill branch), slow and fast rotors, cross-flow, and the points
+    where the map is the identity (no load, reversed flow)."""
+    rotor = CoupledRotor(props, grid)
+    rng = np.random.default_rng(7)
+    shape = (N_R, N_AZ)
+    rho = props.air_density
+    for scale in (0.2, 1.0, 3.0):
+        u = rng.uniform(2.0, 12.0, shape)
+        q = scale * 2.0 * rho * u**2 * rng.uniform(0.0, 0.5, shape)  # ab up to 1/2 (x scale)
+        q[0, :4] = 0.0  # unloaded
+        q[1, :4] = -50.0  # propeller load
+        u[2, :4] = -1.0  # reversed flow
+        omega = rng.uniform(0.4, 1.1)
+        vy = omega * grid.radius[:, None] + rng.normal(0.0, 1.0, shape)
+        fast = rotor._blade_velocity(u, q, vy, rho)
+        reference = rotor._blade_velocity_numpy(u, q, vy, rho)
+        assert np.all(np.isfinite(fast))
+        np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(fast[:3, :4], u[:3, :4])
