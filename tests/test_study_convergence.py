@@ -15,7 +15,9 @@ from helix_cosim.study.convergence import (
     LADDER_COLUMNS,
     LEVELS,
     MEASURED_BLOCKAGE_SLOPE,
+    _bem_lines,
     grid_scale_index,
+    kernel_trend,
     ladder_rows,
     ladder_runs,
     level_blockage,
@@ -206,3 +208,19 @@ def test_unconfined_comparison_takes_off_the_measured_blockage() -> None:
     assert out["thrust_vs_bem_unconfined_pct"] == pytest.approx(0.0, abs=1e-9)
     assert unconfined_comparison("wake12.5", 5.3e6, 9.9e5, 5.3e6, 9.9e5)[
         "power_vs_bem_unconfined_pct"] < -0.5  # the blockage excess is ~0.9 %
+
+
+def test_bem_trend_with_the_kernel_is_fitted_and_extrapolated() -> None:
+    """The page's trend of the Case I differences with the kernel width: a least-squares line,
+    its value at eps = 0 printed as the extrapolation; one kernel width gives no trend."""
+    rows = [{"level": f"L{eps:g}", "kernel_m": eps, "flow": "caseI", "case": "greedy",
+             "blockage": 0.026, "power_vs_bem_pct": 0.0, "thrust_vs_bem_pct": 0.0,
+             "power_vs_bem_unconfined_pct": 4.6 - 0.04 * eps,
+             "thrust_vs_bem_unconfined_pct": 3.0 - 0.05 * eps} for eps in (40.0, 30.0, 15.0)]
+    slope, at_zero = kernel_trend(rows, "power_vs_bem_unconfined_pct")
+    assert slope == pytest.approx(-0.04) and at_zero == pytest.approx(4.6)
+    text = " ".join(_bem_lines(rows))
+    assert "change by +0.040 % (power) and +0.050 % (thrust) for every m" in text
+    assert "extrapolated to eps = 0: power +4.6 %, thrust +3.0 %" in text
+    assert "outside the 3 % criterion" in text  # 4.6 - 0.6 = 4.0 % at eps = 15 m
+    assert "Trend with" not in " ".join(_bem_lines(rows[:1]))

@@ -643,6 +643,15 @@ def _trend_lines(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def kernel_trend(rows: list[dict[str, Any]], key: str) -> tuple[float, float]:
+    """Least-squares line of ``key`` against ``kernel_m`` over ``rows``: (slope [key per m],
+    value at kernel width 0 [key])."""
+    eps = np.array([float(r["kernel_m"]) for r in rows])
+    values = np.array([float(r[key]) for r in rows])
+    slope, intercept = np.polyfit(eps, values, 1)
+    return float(slope), float(intercept)
+
+
 def _bem_lines(rows: list[dict[str, Any]]) -> list[str]:
     bem = [r for r in rows if r["flow"] == "caseI" and r["case"] == BASELINE_CASE]
     if not bem:
@@ -670,10 +679,20 @@ def _bem_lines(rows: list[dict[str, Any]]) -> list[str]:
               "docs/flow.md \"Blockage\") is taken off in the last two columns, assuming it is "
               f"the same on every level. Largest unbounded difference: power {worst_power:.1f} "
               f"% ({verdict(worst_power)} the {BEM_TOLERANCE_PCT:g} % criterion), thrust "
-              f"{worst_thrust:.1f} % ({verdict(worst_thrust)}). What is left is on the flow "
-              "side: the filtered-disk correction leaves the rotor about 1 % too little "
-              "induction (docs/flow.md, calibration table), three times that in power.",
-              ""]  # fmt: skip
+              f"{worst_thrust:.1f} % ({verdict(worst_thrust)}).", ""]  # fmt: skip
+    if len({r["kernel_m"] for r in bem}) >= 2:
+        power, thrust = (kernel_trend(bem, f"{k}_vs_bem_unconfined_pct")
+                         for k in ("power", "thrust"))  # fmt: skip
+        lines += [f"Trend with the kernel width eps (least-squares line over the {len(bem)} "
+                  f"levels; the kernel and the cells narrow together): the unbounded "
+                  f"differences change by {-power[0]:+.3f} % (power) and {-thrust[0]:+.3f} % "
+                  f"(thrust) for every m the kernel narrows; extrapolated to eps = 0: power "
+                  f"{power[1]:+.1f} %, thrust {thrust[1]:+.1f} % (a linear extrapolation, no "
+                  "more than the trend). The filtered-disk correction's share of the sampled "
+                  "velocity is proportional to eps (docs/flow.md), so an error of that "
+                  "correction would vanish as eps goes to 0: a difference that does not shrink "
+                  "with eps is not the kernel's (docs/flow.md, \"Closed loop against BEM\").",
+                  ""]  # fmt: skip
     return lines
 
 
