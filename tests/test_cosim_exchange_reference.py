@@ -23,7 +23,10 @@ working tree) when the coupled rotor's tip/root-loss form changed (turbine/coupl
 model change: T1's thrust at 4 s +6.6 %), and once more when that form's momentum
 inversion was capped at its windmill branch (up to 2e-4 of a signal), and when its blade
 velocity moved into a compiled kernel (round-off: 121 of the 150 series unchanged, the others
-within 7e-7 of their largest value, the most T2's filtered yaw moment); until the first change
+within 7e-7 of their largest value, the most T2's filtered yaw moment), and when the flow's
+filtered-disk correction went from dense float32 products to separable float64 ones (powers
+and thrusts within 1.5e-7 relative; T2's yaw moments, which stay below 11 kN m while its root
+moments reach 10 MN m, within 5e-4 of their largest value); until the first change
 the series had stayed bit-identical to 6c2ed58's through the FMI batching and every later
 commit. The reference has the current flow names (``flow.T1_...``); the test reads any older
 file's names (``flow.t0_...``, ``flow.probe_3D_u``) through ``contracts.current_signal_name``,

@@ -33,3 +33,22 @@ def test_correction_matches_float64_reference(case: str) -> None:
     err = np.max(np.abs(u_d - r("ud")))
     assert err < TOL, f"{case}: max |u_d - reference| = {err:.3g} m/s"
     assert np.max(np.abs(r("ud") - r("u"))) > 100 * TOL  # the correction is not trivial
+
+
+def test_separable_operators_equal_the_dense_kernel_matrices() -> None:
+    """The factorised spreading, sampling and free-speed averaging are the dense convolution
+    matrices of the module docstring (built here from the 2-D Gaussian), to round-off."""
+    ref = np.load(REFERENCE)
+    y, z, area, eps = ref["default_y"], ref["default_z"], ref["default_area"], 40.0
+    corr = FilteredDiskCorrection(y, z, area, eps, 1.225)
+    d2 = (corr.aux_y[:, None] - y[None, :]) ** 2 + (corr.aux_z[:, None] - z[None, :]) ** 2
+    s1 = np.exp(-d2 / eps**2) / (np.pi * eps**2)  # (n_aux, n)
+    spread = s1 * area[None, :]
+    sample = s1.T / s1.T.sum(axis=1, keepdims=True)
+    weights = spread / spread.sum(axis=1, keepdims=True)
+    rng = np.random.default_rng(3)
+    q, field = rng.uniform(0.0, 300.0, y.size), rng.uniform(5.0, 9.0, corr.n_aux)
+    np.testing.assert_allclose(corr.spread_to_aux(q), spread @ q, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(corr.sample_from_aux(field), sample @ field, rtol=1e-12)
+    np.testing.assert_allclose(corr.free_speed_to_aux(q), weights @ q, rtol=1e-12)
+    np.testing.assert_allclose(corr.sample_from_aux(np.full(corr.n_aux, 7.0)), 7.0, rtol=1e-14)

@@ -37,7 +37,8 @@ def correction(eps: float) -> tuple[FilteredDiskCorrection, np.ndarray, np.ndarr
 
 def filtered_disk_forward(corr: FilteredDiskCorrection, q: np.ndarray) -> np.ndarray:
     """What the kernel samples on a filtered disk in a uniform stream (streamtube theory)."""
-    return corr.sample @ momentum_disk_velocity(corr.spread @ q, np.full(corr.n_aux, WIND), RHO)
+    return corr.sample_from_aux(momentum_disk_velocity(corr.spread_to_aux(q),
+                                                     np.full(corr.n_aux, WIND), RHO))
 
 
 @pytest.mark.parametrize("eps", [25.0, 40.0])

@@ -42,12 +42,16 @@ induction is small at the tip speed ratios of interest and is left as sampled.
 
 Numerics: the blurred load and the local velocity live on an auxiliary Cartesian grid in the
 rotor plane (spacing eps / AUX_POINTS_PER_WIDTH, reaching AUX_EXTENT_WIDTHS eps beyond the
-tip), the convolutions are dense matrices built once per rotor (float64); the fixed-point
-iteration multiplies float32 copies of the three large ones (aux x points), which halves the
-memory it streams (the products are memory-bound: 3 x 4.5 MB per iteration in float64 at 512
-points and 1089 auxiliary points). The result differs from the all-float64 products by
-< 1e-4 m/s (float32 round-off of products of ~10 m/s; measured max 5e-6 m/s,
-tests/test_flow_disk_correction_reference.py); the corrections themselves are ~0.1-3 m/s.
+tip). The in-plane Gaussian factorises, exp(-d^2/eps^2) = exp(-dy^2/eps^2) exp(-dz^2/eps^2),
+so every convolution between the n points and the n_y x n_z auxiliary grid is two small
+matrix products with the factors G_y (n_y, n) and G_z (n_z, n), in float64: spreading
+B = G_y diag(c) G_z^T, sampling u_j = sum_y G_y[y, j] (U G_z)[y, j] over the row norms. At
+eps = 18.75 m (the wake12.5 grid, 49 x 49 auxiliary points, 512 points) one product is 2.4
+Mflop on matrices that stay in cache, where the dense (n_aux x n) matrices used before
+streamed 4.9 MB each in float32 (19 of them per correction; `benchmarks/les_throughput.py`
+profile). The result is the dense float64 operator's to round-off (tests/
+test_flow_disk_correction_reference.py builds the dense operators and compares), and closer
+to the all-float64 reference than the float32 products were (5e-6 m/s).
 """
 
 from __future__ import annotations
@@ -113,30 +117,42 @@ class FilteredDiskCorrection:
         h = eps / AUX_POINTS_PER_WIDTH
         n_side = int(np.ceil(reach / h))
         offsets = h * np.arange(-n_side, n_side + 1)
+        #: auxiliary grid: (n_y, n_z) lattice, flattened row-major (y index outer)
+        self.aux_shape = (offsets.size, offsets.size)
+        self.n_aux = offsets.size**2
         ya, za = np.meshgrid(yc + offsets, zc + offsets, indexing="ij")
-        ya, za = ya.ravel(), za.ravel()
-        d2 = (ya[:, None] - y[None, :]) ** 2 + (za[:, None] - z[None, :]) ** 2
-        s1 = np.exp(-d2 / eps**2) / (np.pi * eps**2)  # (n_aux, n) in-plane kernel density
-        #: points -> aux: (S1 * q)(a) = sum_j S1(a - x_j) q_j A_j
-        self.spread = s1 * area[None, :]
-        #: aux -> points: (S1 * u)(x_j) = sum_a S1(x_j - a) u_a h^2, rows normalised so a
+        self.aux_y, self.aux_z = ya.ravel(), za.ravel()
+        #: separable factors of the in-plane kernel S1(d) = exp(-d^2/eps^2) / (pi eps^2)
+        self._gy = np.exp(-((yc + offsets)[:, None] - y[None, :]) ** 2 / eps**2)  # (n_y, n)
+        self._gz = np.exp(-((zc + offsets)[:, None] - z[None, :]) ** 2 / eps**2)  # (n_z, n)
+        self._spread_scale = area / (np.pi * eps**2)  # (S1 * q)(a) = sum_j S1 q_j A_j
+        #: sampling (S1 * u)(x_j) = sum_a S1(x_j - a) u_a h^2 with the rows normalised, so a
         #: uniform field is reproduced exactly (the quadrature sums to 1 - O(exp(-9)))
-        sample = s1.T * h * h
-        self.sample = sample / sample.sum(axis=1, keepdims=True)
-        #: aux free speed from the points' estimates: kernel-weighted mean
-        weight = s1 * area[None, :]
-        total = weight.sum(axis=1, keepdims=True)
-        self._free_speed_weights = weight / np.maximum(total, 1e-300)
-        self.n_aux = ya.size
+        self._sample_norm = 1.0 / (self._gy.sum(axis=0) * self._gz.sum(axis=0))
+        #: aux free speed from the points' estimates: kernel-weighted mean, S1 A weights
+        self._free_speed_total = np.maximum(self.spread_to_aux(np.ones_like(y)), 1e-300)
         # area-weighted least-squares plane U = c0 + c1 (y - yc) + c2 (z - zc), scaled by eps
         self._plane_pts = np.column_stack([np.ones_like(y), (y - yc) / eps, (z - zc) / eps])
-        self._plane_aux = np.column_stack([np.ones_like(ya), (ya - yc) / eps, (za - zc) / eps])
+        self._plane_aux = np.column_stack([np.ones_like(self.aux_y), (self.aux_y - yc) / eps,
+                                           (self.aux_z - zc) / eps])  # fmt: skip
         weighted = self._plane_pts * area[:, None]
         self._plane_fit = np.linalg.solve(self._plane_pts.T @ weighted, weighted.T)
-        # float32 copies for the iteration (module docstring, "Numerics")
-        self._spread32 = self.spread.astype(np.float32)
-        self._sample32 = self.sample.astype(np.float32)
-        self._free_speed_weights32 = self._free_speed_weights.astype(np.float32)
+
+    def spread_to_aux(self, q: np.ndarray) -> np.ndarray:
+        """The point values q (per area, e.g. a load [Pa]) blurred onto the auxiliary grid:
+        (S1 * q)(a) = sum_j S1(a - x_j) q_j A_j, (n_aux,)."""
+        c = np.asarray(q, dtype=float) * self._spread_scale
+        return ((self._gy * c[None, :]) @ self._gz.T).ravel()
+
+    def sample_from_aux(self, values: np.ndarray) -> np.ndarray:
+        """An auxiliary-grid field (n_aux,) sampled at the points with the kernel (rows
+        normalised), (n,)."""
+        field = np.asarray(values, dtype=float).reshape(self.aux_shape)
+        return np.einsum("yj,yj->j", self._gy, field @ self._gz) * self._sample_norm
+
+    def free_speed_to_aux(self, values: np.ndarray) -> np.ndarray:
+        """Kernel-weighted mean (weights S1 A) of point values on the auxiliary grid."""
+        return self.spread_to_aux(values) / self._free_speed_total
 
     def load_per_area(self, fx: np.ndarray) -> np.ndarray:
         """Load on the rotor per area q = -f_x / A [Pa] from forces on the fluid fx [N]."""
@@ -154,7 +170,7 @@ class FilteredDiskCorrection:
         if not np.any(q):
             return u_f.copy()
         rho = self.density
-        q_blurred = _matvec32(self._spread32, q)
+        q_blurred = self.spread_to_aux(q)
         floor = MIN_VELOCITY_FRACTION * np.abs(u_f) + 1e-6
         u_d = u_f.copy()
         for _ in range(CORRECTION_ITERATIONS):
@@ -165,16 +181,11 @@ class FilteredDiskCorrection:
             # linear shear, kept exactly) plus the kernel-smoothed remainder.
             free_pts = u_safe + q / (2.0 * rho * u_safe)
             coef = self._plane_fit @ free_pts
-            remainder_aux = _matvec32(self._free_speed_weights32,
-                                      free_pts - self._plane_pts @ coef)
+            remainder_aux = self.free_speed_to_aux(free_pts - self._plane_pts @ coef)
             free_aux = self._plane_aux @ coef + remainder_aux
-            free = self._plane_pts @ coef + _matvec32(self._sample32, remainder_aux)
-            filtered = _matvec32(self._sample32, momentum_disk_velocity(q_blurred, free_aux, rho))
+            free = self._plane_pts @ coef + self.sample_from_aux(remainder_aux)
+            filtered = self.sample_from_aux(momentum_disk_velocity(q_blurred, free_aux, rho))
             ideal = momentum_disk_velocity(q, free, rho)
             u_d = u_f - (filtered - ideal)
         return u_d
 
-
-def _matvec32(matrix: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``matrix @ x`` with a float32 matrix and x rounded to float32; float64 result."""
-    return (matrix @ x.astype(np.float32)).astype(np.float64)
