@@ -52,3 +52,21 @@ def test_separable_operators_equal_the_dense_kernel_matrices() -> None:
     np.testing.assert_allclose(corr.sample_from_aux(field), sample @ field, rtol=1e-12)
     np.testing.assert_allclose(corr.free_speed_to_aux(q), weights @ q, rtol=1e-12)
     np.testing.assert_allclose(corr.sample_from_aux(np.full(corr.n_aux, 7.0)), 7.0, rtol=1e-14)
+
+
+def test_narrow_kernel_factors_hold_no_subnormals() -> None:
+    """At a kernel far narrower than any shipped level (eps 6 m on the 178 m rotor) the far
+    factors are set to 0 instead of becoming subnormal, so every product stays a normal
+    float64; the operators still reproduce a uniform field and conserve the spread load."""
+    from helix_cosim.flow.disk_correction import MIN_KERNEL_FACTOR
+
+    ref = np.load(REFERENCE)
+    y, z, area = ref["default_y"], ref["default_z"], ref["default_area"]
+    corr = FilteredDiskCorrection(y, z, area, 6.0, 1.225)
+    for g in (corr._gy, corr._gz):
+        assert np.all((g == 0.0) | (g >= MIN_KERNEL_FACTOR))
+        assert np.any(g == 0.0)  # the clipping is exercised
+    np.testing.assert_allclose(corr.sample_from_aux(np.full(corr.n_aux, 8.0)), 8.0, rtol=1e-13)
+    h2 = (6.0 / 3.0) ** 2  # aux cell area, AUX_POINTS_PER_WIDTH = 3
+    q = np.full(y.size, 100.0)
+    assert corr.spread_to_aux(q).sum() * h2 == pytest.approx(np.sum(q * area), rel=1e-3)

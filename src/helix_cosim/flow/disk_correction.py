@@ -46,12 +46,14 @@ tip). The in-plane Gaussian factorises, exp(-d^2/eps^2) = exp(-dy^2/eps^2) exp(-
 so every convolution between the n points and the n_y x n_z auxiliary grid is two small
 matrix products with the factors G_y (n_y, n) and G_z (n_z, n), in float64: spreading
 B = G_y diag(c) G_z^T, sampling u_j = sum_y G_y[y, j] (U G_z)[y, j] over the row norms. At
-eps = 18.75 m (the wake12.5 grid, 49 x 49 auxiliary points, 512 points) one product is 2.4
-Mflop on matrices that stay in cache, where the dense (n_aux x n) matrices used before
-streamed 4.9 MB each in float32 (19 of them per correction; `benchmarks/les_throughput.py`
-profile). The result is the dense float64 operator's to round-off (tests/
-test_flow_disk_correction_reference.py builds the dense operators and compares), and closer
-to the all-float64 reference than the float32 products were (5e-6 m/s).
+eps = 18.75 m (the wake12.5 grid, 47 x 47 auxiliary points, 512 points) one product is about
+2 Mflop on matrices that stay in cache. The dense (n_aux x n) float32 matrices used before
+took 10-16x longer at eps = 15-19 m, mostly because 7-9 % of their entries (the far tail of
+the Gaussian) were float32 subnormals, which processors multiply tens of times slower
+(benchmarks/disk_correction.py); the float64 factors have none (MIN_KERNEL_FACTOR). The
+result is the dense float64 operator's to round-off (tests/test_flow_disk_correction_reference.py
+builds the dense matrices and compares), and closer to the all-float64 reference than the
+float32 products were (6e-8 against 5e-6 m/s).
 """
 
 from __future__ import annotations
@@ -70,6 +72,11 @@ AUX_EXTENT_WIDTHS = 3.0
 MAX_LOCAL_THRUST_COEFFICIENT = 1.0
 #: Smallest speed [fraction of the sampled one] in U = u_d + q / (2 rho u_d).
 MIN_VELOCITY_FRACTION = 0.3
+#: Kernel factors below this are set to 0: a product of two of them stays a normal float64
+#: (>= 1e-300), never a subnormal, which processors multiply tens of times slower (the
+#: dense float32 matrices used before held 7-9 % subnormals at eps = 15-19 m and took 10-16x
+#: longer, benchmarks/disk_correction.py); their share of any sum is < 1e-140.
+MIN_KERNEL_FACTOR = 1e-150
 
 
 def momentum_disk_velocity(q: np.ndarray, free_speed: np.ndarray, density: float) -> np.ndarray:
@@ -123,8 +130,8 @@ class FilteredDiskCorrection:
         ya, za = np.meshgrid(yc + offsets, zc + offsets, indexing="ij")
         self.aux_y, self.aux_z = ya.ravel(), za.ravel()
         #: separable factors of the in-plane kernel S1(d) = exp(-d^2/eps^2) / (pi eps^2)
-        self._gy = np.exp(-((yc + offsets)[:, None] - y[None, :]) ** 2 / eps**2)  # (n_y, n)
-        self._gz = np.exp(-((zc + offsets)[:, None] - z[None, :]) ** 2 / eps**2)  # (n_z, n)
+        self._gy = _factor(yc + offsets, y, eps)  # (n_y, n)
+        self._gz = _factor(zc + offsets, z, eps)  # (n_z, n)
         self._spread_scale = area / (np.pi * eps**2)  # (S1 * q)(a) = sum_j S1 q_j A_j
         #: sampling (S1 * u)(x_j) = sum_a S1(x_j - a) u_a h^2 with the rows normalised, so a
         #: uniform field is reproduced exactly (the quadrature sums to 1 - O(exp(-9)))
@@ -189,3 +196,9 @@ class FilteredDiskCorrection:
             u_d = u_f - (filtered - ideal)
         return u_d
 
+
+def _factor(aux: np.ndarray, points: np.ndarray, eps: float) -> np.ndarray:
+    """exp(-(aux_i - point_j)^2 / eps^2) (n_aux_1d, n), entries below MIN_KERNEL_FACTOR zero."""
+    g = np.exp(-((aux[:, None] - points[None, :]) ** 2) / eps**2)
+    g[g < MIN_KERNEL_FACTOR] = 0.0
+    return g
