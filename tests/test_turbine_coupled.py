@@ -218,3 +218,14 @@ def test_blade_velocity_kernel_matches_numpy_iteration(props, grid):
         assert np.all(np.isfinite(fast))
         np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
         np.testing.assert_array_equal(fast[:3, :4], u[:3, :4])
+
+
+def test_blade_velocity_kernel_survives_a_zero_blade_velocity(props, grid):
+    """Prandtl's exponents divide by |sin phi|: at a zero axial velocity the kernel gives F = 1
+    (numpy's inf -> arccos(0)) instead of numba's ZeroDivisionError."""
+    from helix_cosim.turbine.coupled import _blade_loss
+
+    assert _blade_loss(0.0, 50.0, 40.0, 3.0, props.root_radius, props.tip_radius) == \
+        pytest.approx(1.0)
+    assert _blade_loss(0.0, 0.0, 40.0, 3.0, props.root_radius, props.tip_radius) == \
+        pytest.approx(1.0)

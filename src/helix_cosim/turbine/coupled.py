@@ -373,11 +373,16 @@ def _blade_loss(x: float, vy: float, radius: float, n_blades: float, root_radius
                 tip_radius: float) -> float:
     """Prandtl tip x root factor F [-] (turbine/bem.py, _prandtl_loss) for the blade-relative
     axial and tangential velocities x, vy [m/s] at radius [m]; |sin(atan2(x, vy))| is taken
-    as |x| / hypot(x, vy) (the same value to round-off, two transcendental calls fewer)."""
+    as |x| / sqrt(x^2 + vy^2) (the same value to round-off, two transcendental calls fewer).
+    Where that is 0 the exponents are infinite and F = 1, as numpy's division gives (numba's
+    would raise instead)."""
     w = np.sqrt(x * x + vy * vy)
     s = abs(x) / w if w > 0.0 else 0.0
-    f_tip = n_blades / 2.0 * (tip_radius - radius) / (radius * s)
-    f_root = n_blades / 2.0 * (radius - root_radius) / (root_radius * s)
+    if s > 0.0:
+        f_tip = n_blades / 2.0 * (tip_radius - radius) / (radius * s)
+        f_root = n_blades / 2.0 * (radius - root_radius) / (root_radius * s)
+    else:
+        f_tip = f_root = np.inf
     a_tip = _HALF_PI if f_tip > _LOSS_EXPONENT_SATURATED else np.arccos(np.exp(-f_tip))
     a_root = _HALF_PI if f_root > _LOSS_EXPONENT_SATURATED else np.arccos(np.exp(-f_root))
     return max(_LOSS_SCALE * a_tip * a_root, MIN_LOSS_FACTOR)
