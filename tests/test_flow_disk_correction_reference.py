@@ -1,11 +1,12 @@
 """The filtered-disk correction against a reference saved from the all-float64 code (commit
-6cf5494, before the iteration's products went to float32 copies of the matrices).
+6cf5494, dense convolution matrices), and its factorised operators against those matrices.
 
 ``tests/data/disk_correction_reference.npz``: the actuator points of one DTU 10 MW rotor on
-the default grid (eps 40 m, 1089 auxiliary points) and with eps = 60 m, a sheared and noisy
+the default grid (eps 40 m, 33 x 33 auxiliary points) and with eps = 60 m, a sheared and noisy
 sampled velocity (7 m/s at the hub), the point forces the coupled rotor gives for it, and the
 corrected velocity u_d of the float64 code. Tolerance 1e-4 m/s (the converged value must not
-move by more; float32 products of ~10 m/s values round at ~1e-6 m/s each).
+move by more). The float32 dense products used in between were 5e-6 m/s from it; the
+factorised float64 operators are 6e-8 m/s from it.
 """
 
 from __future__ import annotations
