@@ -64,9 +64,12 @@ def test_narrow_kernel_factors_hold_no_subnormals() -> None:
     ref = np.load(REFERENCE)
     y, z, area = ref["default_y"], ref["default_z"], ref["default_area"]
     corr = FilteredDiskCorrection(y, z, area, 6.0, 1.225)
-    for g in (corr._gy, corr._gz):
+    for g, aux, pts in ((corr._gy, corr.aux_y, y), (corr._gz, corr.aux_z, z)):
         assert np.all((g == 0.0) | (g >= MIN_KERNEL_FACTOR))
-        assert np.any(g == 0.0)  # the clipping is exercised
+        # the case exercises the clipping: the plain Gaussian has entries in (0, 1e-150)
+        lattice = np.unique(aux)
+        raw = np.exp(-((lattice[:, None] - pts[None, :]) ** 2) / 6.0**2)
+        assert np.any((raw > 0.0) & (raw < MIN_KERNEL_FACTOR))
     np.testing.assert_allclose(corr.sample_from_aux(np.full(corr.n_aux, 8.0)), 8.0, rtol=1e-13)
     h2 = (6.0 / 3.0) ** 2  # aux cell area, AUX_POINTS_PER_WIDTH = 3
     q = np.full(y.size, 100.0)

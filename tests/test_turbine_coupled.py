@@ -103,6 +103,9 @@ def test_blade_axial_velocity_limits():
     assert a[2] < 0.4 and 4 * a[2] * 0.5 * (1 - a[2]) == pytest.approx(c[2], rel=1e-12)
     buhl = 8 / 9 + (4 * 0.5 - 40 / 9) * a[3] + (50 / 9 - 4 * 0.5) * a[3] ** 2
     assert a[3] > 0.4 and buhl == pytest.approx(c[3], rel=1e-12)
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match=r"loss \(Prandtl's factor F\) must lie in"):
+            blade_axial_velocity(uu, q, bad, rho)
     with pytest.raises(ValueError, match="tip_loss must be one of"):
         CoupledRotor(load_turbine(), make_actuator_grid(2.8, 89.15, 4, 4)).loads(
             np.ones((4, 4)), 0.0, 0.0, 0.7, np.zeros(4), 1.225, tip_loss="prandtl")

@@ -126,7 +126,6 @@ class FilteredDiskCorrection:
         offsets = h * np.arange(-n_side, n_side + 1)
         #: auxiliary grid: (n_y, n_z) lattice, flattened row-major (y index outer)
         self.aux_shape = (offsets.size, offsets.size)
-        self.n_aux = offsets.size**2
         ya, za = np.meshgrid(yc + offsets, zc + offsets, indexing="ij")
         self.aux_y, self.aux_z = ya.ravel(), za.ravel()
         #: separable factors of the in-plane kernel S1(d) = exp(-d^2/eps^2) / (pi eps^2)
@@ -144,6 +143,11 @@ class FilteredDiskCorrection:
                                            (self.aux_z - zc) / eps])  # fmt: skip
         weighted = self._plane_pts * area[:, None]
         self._plane_fit = np.linalg.solve(self._plane_pts.T @ weighted, weighted.T)
+
+    @property
+    def n_aux(self) -> int:
+        """Number of auxiliary-grid points."""
+        return self.aux_shape[0] * self.aux_shape[1]
 
     def spread_to_aux(self, q: np.ndarray) -> np.ndarray:
         """The point values q (per area, e.g. a load [Pa]) blurred onto the auxiliary grid:

@@ -88,25 +88,43 @@ def blade_axial_velocity(
     blade velocity stays between 0.35 u and 1.11 u there. Where there is no windmill load
     (q <= 0) or no through-flow (u <= 0) the blade sees u.
     """
-    u = np.asarray(u, dtype=float)
-    q = np.asarray(load, dtype=float)
-    f = np.asarray(loss, dtype=float)
-    active = (q > 0.0) & (u > 0.0)
-    with np.errstate(all="ignore"):
-        # momentum theory's windmill branch holds up to ab = 1/2 (q = 2 rho u^2); past it the
-        # inversion would run to the other root (ab > 1/2, C falling, U and the blade
-        # velocity growing without bound with the load), so U stays at most 2 u there
-        free = np.minimum(u + q / (2.0 * air_density * u), 2.0 * u)
-        ab = 1.0 - u / free
-        c = 4.0 * ab * (1.0 - ab)
-        a_momentum = 0.5 * (1.0 - np.sqrt(np.maximum(1.0 - c / f, 0.0)))
-        c2 = 50.0 / 9.0 - 4.0 * f
-        c1 = 4.0 * f - 40.0 / 9.0
+    u, q, f = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u, load, loss)))
+    if not np.all((f > 0.0) & (f <= 1.0)):
+        raise ValueError("loss (Prandtl's factor F) must lie in (0, 1]")
+    out = np.empty(u.shape)
+    _blade_axial_velocity_map(u.ravel(), q.ravel(), f.ravel(), float(air_density),
+                              out.reshape(-1))
+    return out
+
+
+@njit(**EXACT)
+def _blade_axial_velocity_map(u: np.ndarray, q: np.ndarray, loss: np.ndarray,
+                              air_density: float, out: np.ndarray) -> None:
+    """:func:`blade_axial_velocity` over flat arrays into ``out``."""
+    for k in range(u.size):
+        if q[k] > 0.0 and u[k] > 0.0:
+            out[k] = _blade_axial_velocity_scalar(u[k], q[k], loss[k], air_density)
+        else:
+            out[k] = u[k]
+
+
+@njit(**EXACT)
+def _blade_axial_velocity_scalar(u: float, q: float, loss: float, air_density: float) -> float:
+    """:func:`blade_axial_velocity` for one point (the caller has checked q > 0, u > 0)."""
+    # momentum theory's windmill branch holds up to ab = 1/2 (q = 2 rho u^2); past it the
+    # inversion would run to the other root (ab > 1/2, C falling, U and the blade velocity
+    # growing without bound with the load), so U stays at most 2 u there
+    free = min(u + q / (2.0 * air_density * u), 2.0 * u)
+    ab = 1.0 - u / free
+    c = 4.0 * ab * (1.0 - ab)
+    if c <= 4.0 * loss * _BUHL_INDUCTION * (1.0 - _BUHL_INDUCTION):
+        a = 0.5 * (1.0 - np.sqrt(max(1.0 - c / loss, 0.0)))
+    else:
+        c2 = 50.0 / 9.0 - 4.0 * loss
+        c1 = 4.0 * loss - 40.0 / 9.0
         c0 = 8.0 / 9.0 - c
-        a_buhl = (-c1 + np.sqrt(np.maximum(c1 * c1 - 4.0 * c2 * c0, 0.0))) / (2.0 * c2)
-        switch = 4.0 * f * _BUHL_INDUCTION * (1.0 - _BUHL_INDUCTION)
-        a = np.where(c <= switch, a_momentum, a_buhl)
-        return np.where(active, free * (1.0 - a), u)
+        a = (-c1 + np.sqrt(max(c1 * c1 - 4.0 * c2 * c0, 0.0))) / (2.0 * c2)
+    return free * (1.0 - a)
 
 
 @dataclass(frozen=True)
@@ -386,22 +404,6 @@ def _blade_loss(x: float, vy: float, radius: float, n_blades: float, root_radius
     a_tip = _HALF_PI if f_tip > _LOSS_EXPONENT_SATURATED else np.arccos(np.exp(-f_tip))
     a_root = _HALF_PI if f_root > _LOSS_EXPONENT_SATURATED else np.arccos(np.exp(-f_root))
     return max(_LOSS_SCALE * a_tip * a_root, MIN_LOSS_FACTOR)
-
-
-@njit(**EXACT)
-def _blade_axial_velocity_scalar(u: float, q: float, loss: float, air_density: float) -> float:
-    """:func:`blade_axial_velocity` for one point (the caller has checked q > 0, u > 0)."""
-    free = min(u + q / (2.0 * air_density * u), 2.0 * u)
-    ab = 1.0 - u / free
-    c = 4.0 * ab * (1.0 - ab)
-    if c <= 4.0 * loss * _BUHL_INDUCTION * (1.0 - _BUHL_INDUCTION):
-        a = 0.5 * (1.0 - np.sqrt(max(1.0 - c / loss, 0.0)))
-    else:
-        c2 = 50.0 / 9.0 - 4.0 * loss
-        c1 = 4.0 * loss - 40.0 / 9.0
-        c0 = 8.0 / 9.0 - c
-        a = (-c1 + np.sqrt(max(c1 * c1 - 4.0 * c2 * c0, 0.0))) / (2.0 * c2)
-    return free * (1.0 - a)
 
 
 @njit(**EXACT)
